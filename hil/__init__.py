@@ -1,0 +1,1 @@
+"""The harness: buses, processes, clocks, logging, replay, scenarios, metrics, CLI."""

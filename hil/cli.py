@@ -1,0 +1,60 @@
+"""The ``emb-hil`` command line.
+
+Subcommands are the modules of :mod:`hil.commands` (see :mod:`hil.registry`).
+Invariants owned here, for every subcommand:
+
+* bad input (:class:`firmware_model.errors.InputError`, a wrong flag, an unreadable
+  file) prints one line ``emb-hil: error: ...`` on stderr and exits 2, no traceback;
+* Ctrl-C exits 130 after the command's own cleanup ran (commands close their logs in
+  ``finally`` blocks / context managers);
+* the command's return value is the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from firmware_model.errors import InputError
+from hil.registry import add_subcommands
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineErrorParser(
+        prog="emb-hil",
+        description=(
+            "Hardware-in-the-loop toolkit for an Electro-Mechanical Brake corner: "
+            "the nonlinear plant, the integer fuzzy ECU, the CAN contract (DBC), "
+            "multi-process runs over python-can, logging, replay and fault injection."
+        ),
+    )
+    add_subcommands(parser, "hil.commands", "command")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as err:
+        print(f"emb-hil: error: {err}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as err:
+        print(f"emb-hil: error: {err.filename}: {err.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("emb-hil: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""`emb-hil` subcommands, one module each (discovered by :mod:`hil.cli`)."""

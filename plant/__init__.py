@@ -1,0 +1,1 @@
+"""The EMB brake corner: the full nonlinear model, its parameters, integrator, sensors."""
