@@ -1,0 +1,113 @@
+"""One EMB brake corner: the model, its integrator and its sensors behind one object.
+
+This is how the ECU loop and the brake-corner process drive the plant: every
+controller period (1 ms) ``advance(voltage_v, 1e-3)`` integrates the model with the
+voltage held, then ``sensors()`` gives the readings for the next frames.
+
+``advance`` owns the invariants: the voltage must be finite, the duration finite and
+>= 0; the duration is split into whole RK4 steps of ``dt_s`` (plus one shorter step
+for a remainder that is not a multiple of ``dt_s``); the whole inner loop runs in one
+compiled call (plant.integrator.advance); a non-finite state (a user step far beyond
+the stability limit) raises FloatingPointError instead of returning garbage.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from firmware_model.errors import InputError
+from plant.integrator import advance as _advance
+from plant.integrator import choose_step_s, split_duration
+from plant.model import N_STATES, pack_params, rest_state
+from plant.params import PlantParams, load_params
+from plant.sensors import IdealSensors, SensorReadings
+
+
+@functools.lru_cache(maxsize=16)
+def default_step_s(params: PlantParams) -> float:
+    """The RK4 step derived from the model's fastest mode (plant.integrator)."""
+    return choose_step_s(params)
+
+
+class BrakeCorner:
+    """The brake corner plant.
+
+    Args:
+        params: the parameter set (``load_params()`` when None).
+        dt_s: RK4 step in s; None = derived from the fastest linearised mode
+            (``plant.integrator.choose_step_s``: 1/64 ms for the default set).
+        sensors: a sensor model with ``read(state, packed_params)`` and ``reset()``;
+            ideal when None.
+    """
+
+    def __init__(self, params: PlantParams | None = None, dt_s: float | None = None,
+                 sensors: object | None = None) -> None:
+        self.params = params if params is not None else load_params()
+        if dt_s is None:
+            dt_s = default_step_s(self.params)
+        if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
+            raise InputError(f"BrakeCorner: dt_s must be a finite step > 0 s, got {dt_s!r}")
+        self.dt_s = float(dt_s)
+        self._packed = pack_params(self.params)
+        self._sensors = sensors if sensors is not None else IdealSensors()
+        self._x = rest_state()
+        self._steps = 0
+        self._extra_s = 0.0
+        self._last_duration_s = -1.0
+        self._last_split = (0, 0.0)
+        self.reset()
+
+    def reset(self, state: np.ndarray | None = None) -> None:
+        """Back to t = 0 in ``state`` (the released rest state when None)."""
+        if state is None:
+            self._x = rest_state()
+        else:
+            x = np.array(state, dtype=np.float64)
+            if x.shape != (N_STATES,) or not np.all(np.isfinite(x)):
+                raise InputError(f"BrakeCorner.reset: state must be {N_STATES} finite values")
+            self._x = x
+        self._steps = 0
+        self._extra_s = 0.0
+        self._sensors.reset()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since reset, s."""
+        return self._steps * self.dt_s + self._extra_s
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the model state (layout: plant.model docstring)."""
+        return self._x.copy()
+
+    @property
+    def packed_params(self) -> np.ndarray:
+        """The parameter vector the compiled model reads (a copy)."""
+        return self._packed.copy()
+
+    def advance(self, voltage_v: float, duration_s: float) -> None:
+        """Integrate over ``duration_s`` (s, >= 0) with ``voltage_v`` (V) held."""
+        if not math.isfinite(voltage_v):
+            raise InputError(f"BrakeCorner.advance: voltage must be finite, got {voltage_v!r}")
+        if not (math.isfinite(duration_s) and duration_s >= 0.0):
+            raise InputError(f"BrakeCorner.advance: duration must be finite and >= 0 s, "
+                             f"got {duration_s!r}")
+        if duration_s == self._last_duration_s:         # the 1 ms case: no re-split
+            n_steps, last_dt = self._last_split
+        else:
+            n_steps, last_dt = split_duration(duration_s, self.dt_s)
+            self._last_duration_s, self._last_split = duration_s, (n_steps, last_dt)
+        finite = _advance(self._x, float(voltage_v), n_steps, self.dt_s, last_dt, self._packed)
+        self._steps += n_steps
+        self._extra_s += last_dt
+        if not finite:
+            raise FloatingPointError(
+                f"BrakeCorner: state diverged at t = {self.time_s:.6f} s (dt_s = {self.dt_s} s "
+                "beyond the RK4 stability limit? see plant.integrator.choose_step_s)")
+
+    def sensors(self) -> SensorReadings:
+        """The sensor readings for the current state."""
+        return self._sensors.read(self._x, self._packed)
