@@ -1,0 +1,183 @@
+"""The COM layer: raw integers in and out, E2E per frame, range checks, timeouts.
+
+One :class:`Com` instance serves one node. Per task cycle (1 ms) the node calls
+:meth:`Com.receive` once with every frame that arrived since the previous cycle, and
+:meth:`Com.transmit` for every frame it sends. Everything is integer: payloads are
+packed and unpacked with the bit operations of :class:`~firmware_model.frames.FrameLayout`.
+
+Receive path of one frame type (an :class:`RxChannel`), per cycle:
+
+1. Frames of the wrong length are dropped and counted (``length_errors``) before E2E.
+2. Each remaining frame goes through the E2E profile 2 check (:mod:`firmware_model.e2e`).
+   When no frame arrived, the check is called with "no new data" once per *missed
+   reception slot*: every ``period_cycles`` cycles (the frame's GenMsgCycleTime / 1 ms)
+   without a frame. So MaxDeltaCounter grows with the frames actually lost.
+3. A frame with a usable status (OK, OKSOMELOST, INITIAL) is unpacked and every signal
+   is range checked against the DBC's [min|max]; one signal out of range makes the
+   whole frame invalid (``range_error``).
+4. ``cycles_since_valid`` counts task cycles since the last valid frame (0 = a valid
+   frame this cycle). ``timed_out`` is ``cycles_since_valid >= timeout_cycles``. At
+   start-up nothing has been received yet, so the channel starts timed out.
+
+The :class:`RxResult` of a cycle carries the standard E2E status of the last check of
+the cycle plus these COM-level facts; the newest valid frame's raw values are in
+``values`` (None when no valid frame arrived this cycle).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from firmware_model.com_contract import Contract
+from firmware_model.e2e import (
+    ERROR_STATUSES,
+    USABLE_STATUSES,
+    E2EP02Config,
+    E2EStatus,
+    P02Checker,
+    P02Protector,
+)
+from firmware_model.frames import CanFrame, FrameLayout
+
+TASK_PERIOD_MS = 1
+_AGE_CAP = 1_000_000
+
+
+def e2e_config(layout: FrameLayout) -> E2EP02Config:
+    """The E2E profile 2 configuration of a frame (Data IDs from the DBC)."""
+    return E2EP02Config(data_id_list=layout.data_id_list, length_bytes=layout.dlc)
+
+
+@dataclass(frozen=True, slots=True)
+class RxResult:
+    """What one frame type delivered in one task cycle."""
+
+    name: str
+    status: E2EStatus  # last E2E check of this cycle (NONEWDATA if none was needed)
+    values: dict[str, int] | None  # raw signals of the newest valid frame this cycle
+    frames: int  # frames of this type received this cycle
+    e2e_error: bool  # a frame this cycle was WRONGCRC, REPEATED or WRONGSEQUENCE
+    range_error: bool  # a usable frame this cycle had a signal outside [min|max]
+    length_errors: int  # frames of this type dropped for a wrong DLC this cycle
+    cycles_since_valid: int
+    timed_out: bool
+
+    @property
+    def valid(self) -> bool:
+        return self.values is not None
+
+    @property
+    def invalid_frame(self) -> bool:
+        """A frame arrived but was rejected (E2E error, range or length)."""
+        return self.e2e_error or self.range_error or self.length_errors > 0
+
+
+class RxChannel:
+    """The receive side of one frame type (E2E state, timeout counter)."""
+
+    def __init__(self, layout: FrameLayout, timeout_cycles: int) -> None:
+        if timeout_cycles < 1:
+            raise ValueError(f"{layout.name}: timeout must be >= 1 cycle")
+        self.layout = layout
+        self.period_cycles = max(1, layout.cycle_time_ms // TASK_PERIOD_MS)
+        self.timeout_cycles = timeout_cycles
+        self.checker = P02Checker(e2e_config(layout))
+        self.cycles_since_valid = timeout_cycles
+        self.cycles_without_frame = 0
+        self.last_values: dict[str, int] | None = None
+        self.total_frames = 0
+        self.total_valid = 0
+        self.total_e2e_errors = 0
+        self.total_range_errors = 0
+        self.total_length_errors = 0
+
+    def cycle(self, payloads: list[bytes]) -> RxResult:
+        """Process one task cycle with the payloads of this type that arrived in it."""
+        layout = self.layout
+        dlc = layout.dlc
+        status = E2EStatus.NONEWDATA
+        values = None
+        e2e_error = range_error = False
+        length_errors = 0
+        checked = 0
+        for data in payloads:
+            if len(data) != dlc:
+                length_errors += 1
+                continue
+            checked += 1
+            status = self.checker.check(data)
+            if status in USABLE_STATUSES:
+                raw = layout.unpack(data)
+                for sig in layout.signals:
+                    value = raw[sig.name]
+                    if value < sig.valid_min or value > sig.valid_max:
+                        range_error = True
+                        break
+                else:
+                    values = raw
+            elif status in ERROR_STATUSES:
+                e2e_error = True
+        if checked:
+            self.cycles_without_frame = 0
+        else:
+            self.cycles_without_frame += 1
+            if self.cycles_without_frame % self.period_cycles == 0:
+                status = self.checker.check(None)
+        if values is not None:
+            self.cycles_since_valid = 0
+            self.last_values = values
+            self.total_valid += 1
+        elif self.cycles_since_valid < _AGE_CAP:
+            self.cycles_since_valid += 1
+        self.total_frames += len(payloads)
+        self.total_e2e_errors += e2e_error
+        self.total_range_errors += range_error
+        self.total_length_errors += length_errors
+        return RxResult(
+            layout.name, status, values, len(payloads), e2e_error, range_error,
+            length_errors, self.cycles_since_valid,
+            self.cycles_since_valid >= self.timeout_cycles,
+        )
+
+
+class TxChannel:
+    """The send side of one frame type: pack raw signals, apply E2E protection."""
+
+    def __init__(self, layout: FrameLayout) -> None:
+        self.layout = layout
+        self.protector = P02Protector(e2e_config(layout))
+
+    def frame(self, raw: Mapping[str, int]) -> CanFrame:
+        """A protected frame; CRC and counter signals in ``raw`` are overwritten."""
+        data = self.layout.pack(raw)
+        self.protector.protect(data)
+        return CanFrame(self.layout.frame_id, bytes(data))
+
+
+class Com:
+    """The COM layer of one node: receive channels with timeouts, transmit channels."""
+
+    def __init__(
+        self, contract: Contract, rx_timeouts: Mapping[str, int], tx: Iterable[str]
+    ) -> None:
+        self.contract = contract
+        self.rx = {name: RxChannel(contract.frame(name), t) for name, t in rx_timeouts.items()}
+        self.tx = {name: TxChannel(contract.frame(name)) for name in tx}
+        self._rx_by_id = {ch.layout.frame_id: ch for ch in self.rx.values()}
+        self.ignored_frames = 0
+
+    def receive(self, frames: Iterable[CanFrame]) -> dict[str, RxResult]:
+        """One task cycle of reception: every frame that arrived since the last call."""
+        buckets: dict[int, list[bytes]] = {fid: [] for fid in self._rx_by_id}
+        for frame in frames:
+            bucket = buckets.get(frame.arbitration_id)
+            if bucket is None:
+                self.ignored_frames += 1
+            else:
+                bucket.append(frame.data)
+        return {ch.layout.name: ch.cycle(buckets[fid]) for fid, ch in self._rx_by_id.items()}
+
+    def transmit(self, name: str, raw: Mapping[str, int]) -> CanFrame:
+        """Pack and protect one frame of type ``name`` from raw signal values."""
+        return self.tx[name].frame(raw)

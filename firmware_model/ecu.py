@@ -1,0 +1,249 @@
+"""The ECU's 1 ms task: COM receive, state machine, controller, COM transmit.
+
+``EcuTask(controller, config).step(rx_frames)`` is one task cycle; the caller decides
+when a cycle happens (no clock inside). Integers only: the controller maps a raw
+force error (1 N LSB) to a raw voltage (0.01 V LSB); the output is saturated to the
+valid +-2400 raw (+-24 V) of :data:`firmware_model.scaling.VOLTAGE`.
+
+State machine (docs/contract.md draws it). Transitions are evaluated once per cycle,
+in this order, each on the state left by the previous one (so INIT -> READY -> ACTIVE
+can happen in one cycle):
+
+1. READY/ACTIVE/DEGRADED -> FAULT: sensors not healthy, i.e. no valid CORNER_ClampForce
+   for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState for
+   ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT.
+2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive valid ClampForce frames
+   and MotorState healthy.
+3. INIT -> READY: sensors healthy.
+4. READY -> ACTIVE: brake request qualified.
+5. ACTIVE -> DEGRADED: request not qualified (no valid VCU_BrakeRequest for
+   ``request_timeout_cycles``, 30).
+6. DEGRADED -> ACTIVE: request re-qualified (``request_recovery_frames``, 3,
+   consecutive valid request frames).
+
+The request is qualified by its first valid frame after start-up; a request timeout
+disqualifies it, and it then needs the recovery run. Outputs per state: INIT, READY and
+FAULT send 0 V with DriveEnable 0 and do not run the controller; ACTIVE runs the
+controller on (last valid request - last valid force); DEGRADED runs it on the held
+request (``degraded_hold_cycles``), then on a request ramped down to 0 N.
+
+Start-up: with valid frames from cycle 0 on (sensors and request in cycle 0), the ECU
+is ACTIVE in cycle 0 and its cycle-0 ECU_VoltageCmd already carries the controller's
+output; with zero request and zero force that is controller.step(0) (0 V for the
+fuzzy controller).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+from firmware_model.com import Com, RxResult
+from firmware_model.com_contract import (
+    CORNER_CLAMP_FORCE,
+    CORNER_MOTOR_STATE,
+    ECU_STATUS,
+    ECU_VOLTAGE_CMD,
+    VCU_BRAKE_REQUEST,
+    Contract,
+    DriverStatus,
+    EcuState,
+    load_contract,
+)
+from firmware_model.ecu_config import EcuConfig
+from firmware_model.frames import CanFrame
+from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
+
+__all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController"]
+
+_RUNNING = frozenset({EcuState.ACTIVE, EcuState.DEGRADED})
+_FRAME_CAP = 1_000_000
+
+
+class RawController(Protocol):
+    """Any controller with an integer step: raw force error (1 N) -> raw voltage (0.01 V)."""
+
+    def step(self, force_error_raw: int) -> int: ...
+
+
+class EcuTask:
+    """The ECU task. Public attributes are read-only views for logging and tests."""
+
+    def __init__(
+        self,
+        controller: RawController,
+        config: EcuConfig | None = None,
+        contract: Contract | None = None,
+    ) -> None:
+        self.controller = controller
+        self.config = config if config is not None else EcuConfig()
+        self.contract = contract if contract is not None else load_contract()
+        self.contract.require()
+        self.reset()
+
+    def reset(self) -> None:
+        """Power-on state: INIT, cycle 0, nothing received, E2E state machines fresh."""
+        cfg = self.config
+        self._com = Com(
+            self.contract,
+            rx_timeouts={
+                CORNER_CLAMP_FORCE: cfg.force_timeout_cycles,
+                CORNER_MOTOR_STATE: cfg.motor_state_timeout_cycles,
+                VCU_BRAKE_REQUEST: cfg.request_timeout_cycles,
+            },
+            tx=(ECU_VOLTAGE_CMD, ECU_STATUS),
+        )
+        self.cycle = 0
+        self.state = EcuState.INIT
+        self.force_raw = 0  # believed clamp force (last valid measurement), 1 N
+        self.force_valid_run = 0  # consecutive cycles with a valid ClampForce frame
+        self.driver_status = DriverStatus.INIT
+        self.request_last_valid_raw = 0  # last valid VCU request, 1 N
+        self.request_in_use_raw = 0  # the request the controller works on, 1 N
+        self.request_qualified = False
+        self.request_valid_run = 0  # consecutive valid request frames
+        self._request_needed_run = 1  # 1 at start-up, recovery run after a timeout
+        self.degraded_cycles = 0
+        self.voltage_raw = 0  # last commanded voltage, 0.01 V
+        self.drive_enable = 0
+        self.saturation_count = 0
+        self.rx: dict[str, RxResult] = {}
+        self._latched: dict[str, int] = {}
+        self._clear_latched()
+
+    # ------------------------------------------------------------------ task cycle
+    def step(self, rx_frames: Sequence[CanFrame]) -> list[CanFrame]:
+        """One 1 ms task cycle; returns the frames to send in this cycle, in order."""
+        rx = self._com.receive(rx_frames)
+        self.rx = rx
+        self._update_inputs(rx)
+        self._transition()
+        self._control()
+        out = [
+            self._com.transmit(
+                ECU_VOLTAGE_CMD,
+                {"VoltageCmd_DriveEnable": self.drive_enable, "VoltageCmd_MotorVoltage": self.voltage_raw},
+            )
+        ]
+        if self.cycle % self.config.status_period_cycles == 0:
+            out.append(self._com.transmit(ECU_STATUS, self.status_signals()))
+            self._clear_latched()
+        self.cycle += 1
+        return out
+
+    # ------------------------------------------------------------------ inputs
+    def _update_inputs(self, rx: dict[str, RxResult]) -> None:
+        cfg = self.config
+        force = rx[CORNER_CLAMP_FORCE]
+        if force.values is not None:
+            self.force_raw = force.values["ClampForce_Measured"]
+            self.force_valid_run = min(self.force_valid_run + 1, _FRAME_CAP)
+        else:
+            self.force_valid_run = 0
+        if force.e2e_error or force.length_errors:
+            self._latched["Status_FltForceE2E"] = 1
+        if force.range_error:
+            self._latched["Status_FltForceRange"] = 1
+
+        motor = rx[CORNER_MOTOR_STATE]
+        if motor.values is not None:
+            self.driver_status = DriverStatus(motor.values["MotorState_DriverStatus"])
+        if motor.invalid_frame:
+            self._latched["Status_FltMotorStateInvalid"] = 1
+
+        req = rx[VCU_BRAKE_REQUEST]
+        if req.values is not None:
+            self.request_last_valid_raw = req.values["BrakeRequest_ClampForce"]
+            self.request_valid_run = min(self.request_valid_run + 1, _FRAME_CAP)
+        elif req.invalid_frame:
+            self.request_valid_run = 0
+        if req.invalid_frame:
+            self._latched["Status_FltRequestInvalid"] = 1
+        if req.timed_out:
+            self.request_valid_run = 0
+            if self.request_qualified:  # lost after it was qualified: recovery run needed
+                self.request_qualified = False
+                self._request_needed_run = cfg.request_recovery_frames
+        elif not self.request_qualified and self.request_valid_run >= self._request_needed_run:
+            self.request_qualified = True
+
+    def sensors_healthy(self) -> bool:
+        """Clamp force and motor state fresh, and the corner reports no driver fault."""
+        return (
+            not self.rx[CORNER_CLAMP_FORCE].timed_out
+            and not self.rx[CORNER_MOTOR_STATE].timed_out
+            and self.driver_status != DriverStatus.FAULT
+        )
+
+    # ------------------------------------------------------------------ state machine
+    def _transition(self) -> None:
+        cfg = self.config
+        healthy = self.sensors_healthy()
+        state = self.state
+        if state in (EcuState.READY, EcuState.ACTIVE, EcuState.DEGRADED) and not healthy:
+            state = EcuState.FAULT
+        elif state == EcuState.FAULT and healthy and self.force_valid_run >= cfg.fault_recovery_frames:
+            state = EcuState.READY
+        if state == EcuState.INIT and healthy:
+            state = EcuState.READY
+        if state == EcuState.READY and self.request_qualified:
+            state = EcuState.ACTIVE
+            reset = getattr(self.controller, "reset", None)
+            if callable(reset):
+                reset()
+        if state == EcuState.ACTIVE and not self.request_qualified:
+            state = EcuState.DEGRADED
+            self.degraded_cycles = 0
+            self.request_in_use_raw = self.request_last_valid_raw
+        elif state == EcuState.DEGRADED and self.request_qualified:
+            state = EcuState.ACTIVE
+        self.state = state
+
+    # ------------------------------------------------------------------ control
+    def _control(self) -> None:
+        cfg = self.config
+        state = self.state
+        if state == EcuState.ACTIVE:
+            self.request_in_use_raw = self.request_last_valid_raw
+        elif state == EcuState.DEGRADED:
+            if self.degraded_cycles >= cfg.degraded_hold_cycles:
+                self.request_in_use_raw = max(0, self.request_in_use_raw - cfg.degraded_release_n_per_cycle)
+            self.degraded_cycles += 1
+        if state not in _RUNNING:
+            self.request_in_use_raw = 0
+            self.voltage_raw = 0
+            self.drive_enable = 0
+            return
+        voltage_raw = int(self.controller.step(self.request_in_use_raw - self.force_raw))
+        if voltage_raw > VOLTAGE.valid_max or voltage_raw < VOLTAGE.valid_min:
+            voltage_raw = VOLTAGE.valid_max if voltage_raw > 0 else VOLTAGE.valid_min
+            self.saturation_count += 1
+            self._latched["Status_VoltageSaturated"] = 1
+        self.voltage_raw = voltage_raw
+        self.drive_enable = 1
+
+    # ------------------------------------------------------------------ status
+    def _clear_latched(self) -> None:
+        self._latched = {
+            "Status_FltForceE2E": 0,
+            "Status_FltForceRange": 0,
+            "Status_FltMotorStateInvalid": 0,
+            "Status_FltRequestInvalid": 0,
+            "Status_VoltageSaturated": 0,
+        }
+
+    def status_signals(self) -> dict[str, int]:
+        """Raw signals of the ECU_Status frame this cycle would send."""
+        rx = self.rx
+        signals = dict(self._latched)
+        signals.update(
+            Status_EcuState=int(self.state),
+            Status_FltForceTimeout=int(rx[CORNER_CLAMP_FORCE].timed_out),
+            Status_FltMotorStateTimeout=int(rx[CORNER_MOTOR_STATE].timed_out),
+            Status_FltDriverFault=int(self.driver_status == DriverStatus.FAULT),
+            Status_FltDriverWatchdog=int(self.driver_status == DriverStatus.WATCHDOG),
+            Status_FltRequestTimeout=int(rx[VCU_BRAKE_REQUEST].timed_out),
+            Status_ClampForce=min(self.force_raw, CLAMP_FORCE.valid_max),
+            Status_ForceRequest=min(self.request_in_use_raw, CLAMP_FORCE.valid_max),
+        )
+        return signals

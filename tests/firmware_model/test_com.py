@@ -1,0 +1,119 @@
+"""The COM layer: per-frame E2E, range checks, timeouts in task cycles, receive status."""
+
+from __future__ import annotations
+
+import ast
+import inspect
+
+import pytest
+
+import firmware_model.com as com_module
+import firmware_model.e2e as e2e_module
+import firmware_model.frames as frames_module
+from firmware_model.com import Com, RxChannel, TxChannel
+from firmware_model.com_contract import load_contract
+from firmware_model.e2e import E2EStatus as S
+from firmware_model.frames import CanFrame
+
+CONTRACT = load_contract()
+
+
+def force_tx() -> TxChannel:
+    return TxChannel(CONTRACT.frame("CORNER_ClampForce"))
+
+
+def test_starts_timed_out_then_valid_then_counts_cycles() -> None:
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), timeout_cycles=3), force_tx()
+    assert rx.cycle([]).timed_out
+    r = rx.cycle([tx.frame({"ClampForce_Measured": 1234}).data])
+    assert (r.status, r.valid, r.values["ClampForce_Measured"], r.cycles_since_valid, r.timed_out) == (
+        S.INITIAL, True, 1234, 0, False)
+    ages = [(rx.cycle([]).cycles_since_valid, rx.cycles_since_valid >= 3) for _ in range(3)]
+    assert ages == [(1, False), (2, False), (3, True)]
+
+
+def test_one_ms_frame_missing_is_no_new_data_every_cycle() -> None:
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3), force_tx()
+    rx.cycle([tx.frame({}).data])
+    assert [rx.cycle([]).status for _ in range(2)] == [S.NONEWDATA] * 2
+    tx.frame({})  # lost on the bus
+    r = rx.cycle([tx.frame({}).data])
+    assert r.status == S.OKSOMELOST and r.valid
+
+
+def test_ten_ms_frame_checks_no_new_data_once_per_missed_slot() -> None:
+    rx = RxChannel(CONTRACT.frame("VCU_BrakeRequest"), 30)
+    tx = TxChannel(CONTRACT.frame("VCU_BrakeRequest"))
+    rx.cycle([tx.frame({}).data])
+    for _ in range(19):
+        rx.cycle([])
+    assert rx.checker.no_new_or_repeated_data_counter == 1  # one slot (cycle 10) missed
+    for _ in range(2):
+        tx.frame({})  # frames of cycles 10 and 20 lost
+    r = rx.cycle([tx.frame({}).data])  # cycle 20: delta 3 accepted after 1 missed slot
+    assert r.status == S.OKSOMELOST and rx.checker.lost_data == 2
+
+
+def test_two_frames_in_one_cycle_newest_wins() -> None:
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3), force_tx()
+    r = rx.cycle([tx.frame({"ClampForce_Measured": 1}).data, tx.frame({"ClampForce_Measured": 2}).data])
+    assert r.frames == 2 and r.status == S.OK and r.values["ClampForce_Measured"] == 2
+
+
+def test_range_error_makes_the_frame_invalid() -> None:
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3), force_tx()
+    r = rx.cycle([tx.frame({"ClampForce_Measured": 50_001}).data])
+    assert r.status == S.INITIAL and r.range_error and not r.valid and r.invalid_frame
+
+
+def test_wrong_dlc_dropped_before_e2e() -> None:
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3), force_tx()
+    r = rx.cycle([tx.frame({}).data + b"\x00"])
+    assert r.length_errors == 1 and r.status == S.NONEWDATA and not r.valid
+    assert rx.total_length_errors == 1
+
+
+def test_com_dispatches_by_id_and_ignores_others() -> None:
+    com = Com(CONTRACT, {"CORNER_ClampForce": 3, "VCU_BrakeRequest": 30}, ["ECU_VoltageCmd"])
+    f = force_tx().frame({"ClampForce_Measured": 77})
+    out = com.receive([f, CanFrame(0x123, b"\x01")])
+    assert out["CORNER_ClampForce"].values["ClampForce_Measured"] == 77
+    assert out["VCU_BrakeRequest"].status == S.NONEWDATA
+    assert com.ignored_frames == 1
+    v = com.transmit("ECU_VoltageCmd", {"VoltageCmd_MotorVoltage": -2400})
+    assert v.arbitration_id == 0xA0 and v.data[1] & 0x0F == 1
+
+
+def test_can_frame_validation() -> None:
+    with pytest.raises(ValueError):
+        CanFrame(0x800, b"")
+    with pytest.raises(ValueError):
+        CanFrame(0x100, bytes(9))
+    assert CanFrame(0x100, bytearray(b"\x01")).data == b"\x01"
+
+
+@pytest.mark.parametrize("module", [com_module, e2e_module, frames_module])
+def test_per_cycle_path_has_no_float(module: object) -> None:
+    """No float literal and no true division in the task-path modules."""
+    tree = ast.parse(inspect.getsource(module))  # type: ignore[arg-type]
+    floats = [n for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, float)]
+    divisions = [n for n in ast.walk(tree) if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Div)]
+    assert floats == [] and divisions == []
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from firmware_model.e2e import p02_crc  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(st.binary(max_size=8), max_size=3), min_size=1, max_size=12))
+def test_random_payloads_never_raise_and_only_crc_correct_frames_are_used(cycles: list[list[bytes]]) -> None:
+    layout = CONTRACT.frame("VCU_BrakeRequest")
+    rx = RxChannel(layout, timeout_cycles=30)
+    for payloads in cycles:
+        r = rx.cycle(payloads)
+        if r.valid:
+            newest = [p for p in payloads if len(p) == 4 and p02_crc(p, layout.data_id_list) == p[0]]
+            assert newest and r.values["BrakeRequest_ClampForce"] <= 50_000
