@@ -5,14 +5,17 @@ Invariants owned here, for every subcommand:
 
 * bad input (:class:`firmware_model.errors.InputError`, a wrong flag, an unreadable
   file) prints one line ``emb-hil: error: ...`` on stderr and exits 2, no traceback;
-* Ctrl-C exits 130 after the command's own cleanup ran (commands close their logs in
-  ``finally`` blocks / context managers);
+* Ctrl-C exits 130, SIGTERM 143 (when the command turned it into
+  :class:`hil.supervisor.Interrupted`), after the command's own cleanup ran (commands
+  close their logs in ``finally`` blocks / context managers);
+* a closed stdout (``emb-hil ... | head``) ends the command quietly;
 * the command's return value is the exit code.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -51,9 +54,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FileNotFoundError, IsADirectoryError, PermissionError) as err:
         print(f"emb-hil: error: {err.filename}: {err.strerror}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         print("emb-hil: interrupted", file=sys.stderr)
-        return 130
+        return int(getattr(err, "exit_code", 130))
+    except BrokenPipeError:
+        # Nothing more can be written to stdout: silence the interpreter's own flush.
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+        return 0
 
 
 if __name__ == "__main__":

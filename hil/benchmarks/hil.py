@@ -1,0 +1,225 @@
+"""`emb-hil bench hil`: the HIL loop over the default bus, against that bus's round trip.
+
+In one run, on one python-can-remote server (python-can ``virtual`` behind it,
+127.0.0.1):
+
+1. **bare round trip** (baseline): an echo node process answers PING frames; this
+   process sends the next PING after each PONG (``--pings`` round trips, after a
+   warm-up), measured before and after the loop; also once with two more clients
+   that receive every frame (a run has four clients: three nodes and the monitor;
+   the server relays each frame to every other client from one Python process);
+2. **lockstep**: `emb-hil run`'s three node processes plus this process as the
+   logger/monitor, ``--duration`` simulated seconds; reported as simulated s per wall
+   s and wall time per cycle; ratio = lockstep cycle / bare round-trip median
+   (goal <= 1.25: a cycle costs two frame hops, like a round trip);
+3. **realtime**: ``--realtime-duration`` s (default 60) of the same loop on the wall
+   clock; the ECU task's period jitter p50/p99/max, release latency, overruns and
+   missed releases (goal p99 <= 0.2 ms, 0 overruns), and how far the realtime
+   trajectory is from the one-process closed loop (tolerance evidence).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from firmware_model.errors import InputError
+from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
+from hil.bus_server import RemoteBusServer
+from hil.nodes.echo import measure_round_trips
+from hil.nodes.factory import DEFAULT_RT_PRIORITY, NodeOptions
+from hil.nodes.hosts import ProcessNodes
+from hil.run import RunConfig, run_hil
+from hil.run_summary import build_summary
+from hil.supervisor import Supervisor
+
+NAME = "hil"
+HELP = "lockstep sim s per wall s vs the bus round trip; realtime ECU jitter and overruns"
+DESCRIPTION = __doc__
+GOAL_RATIO = 1.25
+GOAL_P99_MS = 0.2
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", default="sine", help="scenario (default sine)")
+    parser.add_argument("--duration", type=float, default=5.0, metavar="S",
+                        help="lockstep simulated seconds (default 5)")
+    parser.add_argument("--realtime-duration", type=float, default=60.0, metavar="S",
+                        help="realtime wall seconds (default 60; 0 skips the realtime part)")
+    parser.add_argument("--pings", type=int, default=2000,
+                        help="bare round trips per measurement (default 2000)")
+    parser.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
+                        help=f"realtime SCHED_FIFO priority, 0 = normal (default "
+                        f"{DEFAULT_RT_PRIORITY})")
+    parser.add_argument("--json", type=Path, default=None, metavar="PATH",
+                        help="write the figures as JSON")
+
+
+def _rtt_stats(rtts: list[float]) -> dict[str, float]:
+    s = sorted(rtts)
+    return {
+        "count": len(s),
+        "median_ms": statistics.median(s) * 1e3,
+        "mean_ms": statistics.fmean(s) * 1e3,
+        "p99_ms": s[min(len(s) - 1, int(0.99 * len(s)))] * 1e3,
+        "max_ms": s[-1] * 1e3,
+    }
+
+
+def _drain(bus, stop: threading.Event) -> None:  # noqa: ANN001
+    while not stop.is_set():
+        try:
+            bus.recv(0.05)
+        except BUS_GONE_ERRORS:
+            return
+
+
+def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings: int,
+                    listeners: int = 0) -> dict:
+    """Round trips between this process and an echo node process over ``spec``;
+    ``listeners`` extra clients (threads here) receive every frame meanwhile, as the
+    monitor, VCU and the other node do during a run."""
+    sub = Path(tempfile.mkdtemp(prefix="echo-", dir=workdir))  # fresh ready/go files
+    echo = ProcessNodes(supervisor, spec, "lockstep", NodeOptions(), sub, roles=("echo",))
+    echo.start()
+    bus = None
+    stop = threading.Event()
+    extra = [open_bus(spec) for _ in range(listeners)]
+    threads = [threading.Thread(target=_drain, args=(b, stop), daemon=True) for b in extra]
+    for t in threads:
+        t.start()
+    try:
+        echo.wait_ready()
+        bus = open_bus(spec, can_filters=[{"can_id": 0x7E8, "can_mask": 0x7FF, "extended": False}])
+        echo.go(time.perf_counter())
+        measure_round_trips(bus, min(200, pings))  # warm-up
+        rtts = measure_round_trips(bus, pings)
+    finally:
+        stop.set()
+        for t in threads:
+            t.join(1.0)
+        for b in extra:
+            close_bus(b)
+        close_bus(bus)
+        echo.stop()
+    if len(rtts) < pings:
+        raise RuntimeError(f"bare round trip: only {len(rtts)} of {pings} PONGs came back")
+    return {**_rtt_stats(rtts), "clients": 2 + listeners}
+
+
+def measure(args: argparse.Namespace) -> dict:
+    if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
+        raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
+    out: dict = {"scenario": args.scenario, "bus": "python-can-remote 127.0.0.1 (virtual)"}
+    with tempfile.TemporaryDirectory(prefix="emb-hil-bench-") as tmp, Supervisor(Path(tmp)) as sup:
+        server = RemoteBusServer(sup)
+        server.start()
+        spec = server.spec()
+        print("bench hil: bare round trip ...", file=sys.stderr, flush=True)
+        before = bare_round_trip(spec, sup, Path(tmp), args.pings)
+        print("bench hil: lockstep ...", file=sys.stderr, flush=True)
+        options = NodeOptions(args.scenario, duration_s_override=args.duration)
+        cfg = RunConfig(options=options, mode="lockstep", bus=spec, progress=True,
+                        progress_every_s=5.0)
+        result = run_hil(cfg)
+        if result.error:
+            raise RuntimeError(f"lockstep run failed: {result.error}")
+        summary = build_summary(result, cfg, reference=False)
+        after = bare_round_trip(spec, sup, Path(tmp), args.pings)
+        loaded = bare_round_trip(spec, sup, Path(tmp), args.pings, listeners=2)
+        cycles = summary["cycles_completed"]
+        cycle_ms = result.loop_wall_s / cycles * 1e3
+        rtt_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
+        out["bare_round_trip"] = {"before": before, "after": after, "median_ms": rtt_ms,
+                                  "with_2_listeners": loaded}
+        out["lockstep"] = {
+            "cycles": cycles,
+            "loop_wall_s": result.loop_wall_s,
+            "sim_s_per_wall_s": summary["sim_s_per_wall_s"],
+            "cycle_ms": cycle_ms,
+            "cycle_over_round_trip": cycle_ms / rtt_ms,
+            "cycle_over_round_trip_4_clients": cycle_ms / loaded["median_ms"],
+            "goal_ratio": GOAL_RATIO,
+            "goal_met": cycle_ms / rtt_ms <= GOAL_RATIO,
+            "voltage_frames_sha256": summary["voltage_frames_sha256"],
+        }
+        server.stop()
+    if args.realtime_duration > 0:
+        print(f"bench hil: realtime {args.realtime_duration:.0f} s ...", file=sys.stderr, flush=True)
+        options = NodeOptions(args.scenario, duration_s_override=args.realtime_duration,
+                              rt_priority=args.rt_priority)
+        cfg = RunConfig(options=options, mode="realtime", progress=True, progress_every_s=10.0)
+        result = run_hil(cfg)
+        summary = build_summary(result, cfg, reference=True)
+        ecu = summary["timing"].get("ecu", {})
+        metrics = summary["metrics"]
+        out["realtime"] = {
+            "duration_s": args.realtime_duration,
+            "ok": result.error is None,
+            "error": result.error,
+            "scheduler": summary["nodes"].get("ecu", {}).get("scheduler"),
+            "ecu": ecu,
+            "plant": summary["timing"].get("plant", {}),
+            "goal_p99_ms": GOAL_P99_MS,
+            "goal_met": bool(ecu) and ecu["jitter_p99_ms"] <= GOAL_P99_MS and ecu["overruns"] == 0,
+            "ecu_state_history": summary["ecu_state_history"][:20],
+            "vs_closed_loop": {k: metrics.get(k) for k in (
+                "voltage_frames_differing", "first_differing_cycle", "max_abs_voltage_diff_v",
+                "max_abs_force_diff_n", "delta_bus_minus_closed_loop", "within_tolerance",
+                "tolerance_violations")},
+            "fault_episodes": sum(1 for s in summary["ecu_state_history"] if s["state"] == "FAULT"),
+        }
+    return out
+
+
+def report_lines(fig: dict) -> list[str]:
+    rt = fig["bare_round_trip"]
+    ls = fig["lockstep"]
+    lines = [
+        f"bus: {fig['bus']}, scenario {fig['scenario']}",
+        f"bare round trip (2 processes): median {rt['before']['median_ms']:.3f} / "
+        f"{rt['after']['median_ms']:.3f} ms (before/after), p99 {rt['before']['p99_ms']:.3f} ms",
+        f"round trip with 2 more listening clients (4 clients, as in a run): median "
+        f"{rt['with_2_listeners']['median_ms']:.3f} ms",
+        f"lockstep: {ls['cycles']} cycles in {ls['loop_wall_s']:.2f} s = "
+        f"{ls['sim_s_per_wall_s']:.2f} sim s / wall s, {ls['cycle_ms']:.3f} ms per cycle "
+        f"= {ls['cycle_over_round_trip']:.2f} x bare round trip (goal <= {GOAL_RATIO}: "
+        f"{'met' if ls['goal_met'] else 'missed'}); "
+        f"{ls['cycle_over_round_trip_4_clients']:.2f} x the 4-client round trip",
+    ]
+    if "realtime" in fig:
+        r = fig["realtime"]
+        e = r["ecu"]
+        if e:
+            lines.append(
+                f"realtime {r['duration_s']:.0f} s ({r['scheduler']}): ECU jitter p50 "
+                f"{e['jitter_p50_ms']:.3f} p99 {e['jitter_p99_ms']:.3f} max {e['jitter_max_ms']:.3f} ms, "
+                f"overruns {e['overruns']}, missed releases {e['missed_releases']} of {e['cycles']} "
+                f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
+            )
+        v = r["vs_closed_loop"]
+        lines.append(
+            f"realtime vs closed loop: {v['voltage_frames_differing']} voltage frames differ "
+            f"(first at cycle {v['first_differing_cycle']}), max |dV| "
+            f"{v['max_abs_voltage_diff_v']} V, max |dF| {v['max_abs_force_diff_n']} N; "
+            f"ECU FAULT episodes {r['fault_episodes']}; metrics within the realtime tolerance "
+            f"{v['within_tolerance']}"
+        )
+        if r["error"]:
+            lines.append(f"realtime run error: {r['error']}")
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    fig = measure(args)
+    for line in report_lines(fig):
+        print(line)
+    if args.json is not None:
+        args.json.write_text(json.dumps(fig, indent=2) + "\n")
+    return 0

@@ -1,0 +1,179 @@
+"""Pacing of the node loops: lockstep (frames) and realtime (wall clock).
+
+Lockstep has no clock: a node acts when the frames of cycle k are complete and
+simulated time is ``k * period_s`` (:class:`LockstepClock` just counts). Realtime
+uses :class:`RealtimeClock`, a periodic release schedule ``t0 + k * period_s`` on an
+injectable monotonic clock (``now``) and waiter (``wait``), so tests can drive it with
+a fake clock. :class:`PeriodStats` measures what a task's scheduler reports on a rig:
+
+* period jitter: ``|start_k - start_{k-1} - period_s|`` per cycle (seconds),
+  reported as p50 / p99 / max;
+* release latency: ``start_k - release_k``;
+* deadline overrun: a cycle whose work ended after its deadline
+  ``release_k + period_s`` (the next release). Late cycles are not skipped: the task
+  catches up, as a cooperative 1 kHz loop does.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+Now = Callable[[], float]
+#: ``wait(deadline_s)``: block until about ``deadline_s`` (on the ``now`` clock)
+Wait = Callable[[float], None]
+
+
+@dataclass
+class LockstepClock:
+    """Simulated time advanced one period per completed cycle."""
+
+    period_s: float
+    cycle: int = 0
+
+    @property
+    def time_s(self) -> float:
+        return self.cycle * self.period_s
+
+    def advance(self) -> int:
+        """Complete the current cycle; return the new cycle number."""
+        self.cycle += 1
+        return self.cycle
+
+
+def _percentile(sorted_values: list[float], q: float) -> float:
+    """Nearest-rank percentile ``q`` in [0, 100] of a sorted list (0.0 when empty)."""
+    if not sorted_values:
+        return 0.0
+    rank = max(1, int(-(-q * len(sorted_values) // 100)))
+    return sorted_values[min(rank, len(sorted_values)) - 1]
+
+
+@dataclass
+class PeriodStats:
+    """Timing of a periodic task: jitter, release latency, overruns (seconds)."""
+
+    period_s: float
+    starts_s: list[float] = field(default_factory=list)
+    latencies_s: list[float] = field(default_factory=list)
+    overruns: int = 0
+    cycles: int = 0
+    max_exec_s: float = 0.0
+
+    def record(self, release_s: float, start_s: float, end_s: float) -> None:
+        """One cycle released at ``release_s`` ran from ``start_s`` to ``end_s``."""
+        self.cycles += 1
+        self.starts_s.append(start_s)
+        self.latencies_s.append(start_s - release_s)
+        self.max_exec_s = max(self.max_exec_s, end_s - start_s)
+        if end_s > release_s + self.period_s:
+            self.overruns += 1
+
+    def jitters_s(self) -> list[float]:
+        s = self.starts_s
+        return [abs(b - a - self.period_s) for a, b in zip(s, s[1:], strict=False)]
+
+    def summary(self) -> dict[str, float | int]:
+        """p50/p99/max period jitter and release latency in ms; overrun count."""
+        jit = sorted(self.jitters_s())
+        lat = sorted(self.latencies_s)
+        return {
+            "period_ms": self.period_s * 1e3,
+            "cycles": self.cycles,
+            "jitter_p50_ms": _percentile(jit, 50) * 1e3,
+            "jitter_p99_ms": _percentile(jit, 99) * 1e3,
+            "jitter_max_ms": (jit[-1] if jit else 0.0) * 1e3,
+            "latency_p50_ms": _percentile(lat, 50) * 1e3,
+            "latency_p99_ms": _percentile(lat, 99) * 1e3,
+            "latency_max_ms": (lat[-1] if lat else 0.0) * 1e3,
+            "max_exec_ms": self.max_exec_s * 1e3,
+            "overruns": self.overruns,
+        }
+
+
+def sleep_then_spin(now: Now = time.perf_counter, spin_s: float = 2e-4) -> Wait:
+    """A waiter that sleeps until ``spin_s`` before the deadline, then busy-waits."""
+
+    def wait(deadline_s: float) -> None:
+        remaining = deadline_s - now()
+        if remaining > spin_s:
+            time.sleep(remaining - spin_s)
+        while now() < deadline_s:
+            pass
+
+    return wait
+
+
+class RealtimeClock:
+    """Releases cycle k at ``t0 + k * period_s`` on the ``now`` clock."""
+
+    def __init__(
+        self,
+        period_s: float,
+        *,
+        now: Now = time.perf_counter,
+        wait: Wait | None = None,
+        skip_missed: bool = False,
+    ) -> None:
+        if period_s <= 0:
+            raise ValueError("period_s must be > 0")
+        self.period_s = period_s
+        self.now = now
+        self.wait = wait if wait is not None else sleep_then_spin(now)
+        self.skip_missed = skip_missed
+        self.t0_s: float | None = None
+        self.cycle = 0  # schedule slot of the next release
+        self.missed_releases = 0
+        self.stats = PeriodStats(period_s)
+
+    def start(self, t0_s: float | None = None) -> None:
+        """Fix the schedule origin (default: now); cycle 0 is released at t0."""
+        self.t0_s = self.now() if t0_s is None else t0_s
+        self.cycle = 0
+
+    def release_s(self, cycle: int | None = None) -> float:
+        if self.t0_s is None:
+            raise RuntimeError("RealtimeClock.start() not called")
+        k = self.cycle if cycle is None else cycle
+        return self.t0_s + k * self.period_s
+
+    def run_cycle(self, work: Callable[[int], object]) -> object:
+        """Wait for the current slot's release, run ``work(slot)``, record timing.
+
+        With ``skip_missed`` a release whose whole period has already passed is
+        skipped (counted in ``missed_releases``), as an RTOS drops an activation
+        that is late by a full period; otherwise late cycles run back to back.
+        """
+        if self.skip_missed:
+            late_slots = int((self.now() - self.release_s()) // self.period_s)
+            if late_slots >= 1:
+                self.cycle += late_slots
+                self.missed_releases += late_slots
+        release = self.release_s()
+        self.wait(release)
+        start = self.now()
+        result = work(self.cycle)
+        self.stats.record(release, start, self.now())
+        self.cycle += 1
+        return result
+
+
+def request_fifo_priority(priority: int, pid: int = 0) -> str:
+    """Ask for SCHED_FIFO ``priority`` (1..99) for ``pid`` (0 = this process).
+
+    Threads created afterwards inherit the policy. Returns what was granted, e.g.
+    ``"SCHED_FIFO 50"`` or ``"SCHED_OTHER (SCHED_FIFO refused: ...)"``; never raises
+    (without CAP_SYS_NICE the process keeps the normal scheduler).
+    """
+    import os
+
+    if priority <= 0:
+        return "SCHED_OTHER"
+    if not hasattr(os, "sched_setscheduler"):
+        return "SCHED_OTHER (no sched_setscheduler on this platform)"
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(min(99, priority)))
+    except OSError as err:
+        return f"SCHED_OTHER (SCHED_FIFO refused: {err.strerror})"
+    return f"SCHED_FIFO {min(99, priority)}"

@@ -1,0 +1,114 @@
+"""The ECU node: :class:`firmware_model.ecu.EcuTask` with the fixed-point controller.
+
+* lockstep: cycle k runs as soon as its inputs are complete: CORNER_ClampForce of
+  cycle k, plus CORNER_MotorState and VCU_BrakeRequest when k % 10 == 0
+  (architecture.md, cycle semantics). Every frame that arrives after the ECU sent
+  ECU_VoltageCmd of cycle k - 1 belongs to cycle k. The frames go to
+  ``EcuTask.step`` in identifier order (COM buckets them per identifier anyway).
+* realtime: ``tick`` is the 1 kHz task; it runs one cycle on whatever arrived
+  since the previous tick (missing frames are the COM layer's timeouts).
+
+Per receive channel the node counts E2E errors, range errors, wrong lengths and
+timed-out cycles; it records the state machine's transitions.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST
+from firmware_model.ecu import EcuTask
+from firmware_model.frames import CanFrame
+from firmware_model.fuzzy_fixed import FixedFuzzyController
+from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
+
+INPUT_EVERY = 10  # MotorState and BrakeRequest come every 10th cycle
+
+
+class EcuNode:
+    """See the module docstring."""
+
+    name = "ecu"
+    rx_ids = (ID_FORCE, ID_MOTOR, ID_REQUEST)
+    skip_missed = True  # realtime: a release late by a whole period is dropped
+
+    def __init__(self, task: EcuTask, period_s: float = 1e-3, cycles: int | None = None,
+                 spin_s: float = 0.0) -> None:
+        self.task = task
+        self.period_s = period_s
+        self.phase_s = period_s / 2  # realtime: released half a period after the corner
+        self.cycles = cycles  # realtime: ticks to run (None: until stopped)
+        self.spin_s = spin_s  # realtime: busy-poll before each release (s)
+        self._rx: list[CanFrame] = []
+        self._have: set[int] = set()
+        self.errors: dict[str, Counter[str]] = {
+            n: Counter() for n in (CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST)
+        }
+        self.state_history: list[dict] = []
+        self.extra_frames = 0  # lockstep: frames beyond one per identifier in a cycle
+
+    @classmethod
+    def create(cls, options) -> EcuNode:  # noqa: ANN001 - hil.nodes.factory.NodeOptions
+        controller = FixedFuzzyController.load(options.tables_path)
+        EcuTask(controller).step([])  # warm-up on a throwaway task (first-call costs)
+        return cls(EcuTask(controller), options.period_s, options.cycles, options.spin_s)
+
+    @property
+    def finished(self) -> bool:
+        """Realtime: ``cycles`` ticks done. Lockstep: never (paced by the corner)."""
+        return self.cycles is not None and self.task.cycle >= self.cycles
+
+    @property
+    def cycle(self) -> int:
+        return self.task.cycle
+
+    def required_ids(self, cycle: int) -> frozenset[int]:
+        if cycle % INPUT_EVERY == 0:
+            return frozenset((ID_FORCE, ID_MOTOR, ID_REQUEST))
+        return frozenset((ID_FORCE,))
+
+    def _run_cycle(self, frames: list[CanFrame]) -> list[CanFrame]:
+        k = self.task.cycle
+        out = self.task.step(frames)
+        for name, res in self.task.rx.items():
+            c = self.errors.setdefault(name, Counter())
+            c["e2e_errors"] += int(res.e2e_error)
+            c["range_errors"] += int(res.range_error)
+            c["length_errors"] += res.length_errors
+            c["timed_out_cycles"] += int(res.timed_out)
+            c["valid_frames"] += int(res.valid)
+        state = self.task.state.name
+        if not self.state_history or self.state_history[-1]["state"] != state:
+            self.state_history.append({"cycle": k, "state": state})
+        return out
+
+    # lockstep
+    def start(self) -> list[CanFrame]:
+        return []
+
+    def on_frame(self, frame: CanFrame) -> list[CanFrame]:
+        if frame.arbitration_id in self._have:
+            self.extra_frames += 1
+        self._have.add(frame.arbitration_id)
+        self._rx.append(frame)
+        if not self.required_ids(self.task.cycle) <= self._have:
+            return []
+        frames = sorted(self._rx, key=lambda f: f.arbitration_id)
+        self._rx, self._have = [], set()
+        return self._run_cycle(frames)
+
+    # realtime
+    def tick(self, rx: list[CanFrame]) -> list[CanFrame]:
+        if self.finished:
+            return []
+        return self._run_cycle(rx)
+
+    def stats(self) -> dict:
+        return {
+            "cycles": self.task.cycle,
+            "final_state": self.task.state.name,
+            "saturation_count": self.task.saturation_count,
+            "rx_checks": {n: dict(c) for n, c in self.errors.items()},
+            "state_history": self.state_history,
+            "extra_frames": self.extra_frames,
+        }

@@ -1,0 +1,128 @@
+"""One node as its own OS process: ``python -m hil.nodes.main plant|ecu|vcu ...``.
+
+A thin wrapper around :class:`hil.nodes.base.NodeRunner` and the node factories of
+:mod:`hil.nodes.factory`:
+
+1. build the node (plant warm-up included), open the bus (``--bus`` flags);
+2. write ``--ready-file`` (if given), wait for ``--go-file`` (if given, bounded);
+3. run the mode's loop until SIGTERM/SIGINT, ``--max-wall`` or, with
+   ``--exit-when-finished``, the node's own end;
+4. always: write ``--stats`` JSON (frame counts, node stats, timing), close the bus.
+
+Exit codes: 0 stopped or finished; 2 bad input; 3 bus lost; 4 no go signal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from firmware_model.errors import InputError
+from hil.bus import add_bus_arguments, close_bus, id_filters, open_bus, spec_from_args
+from hil.clock import request_fifo_priority
+from hil.nodes.base import MODES, BusLost, NodeRunner
+from hil.nodes.factory import NODE_FACTORIES, NodeOptions, add_node_arguments, options_from_args
+
+EXIT_BUS_LOST = 3
+EXIT_NO_GO = 4
+
+
+def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) -> None:
+    if with_role:
+        parser.add_argument("role", choices=sorted(NODE_FACTORIES), help="which node to run")
+    parser.add_argument("--mode", choices=MODES, default="lockstep")
+    add_node_arguments(parser)
+    add_bus_arguments(parser)
+    parser.add_argument("--ready-file", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--go-file", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--stats", type=Path, default=None, metavar="PATH",
+                        help="write the node's frame counts and timing as JSON on exit")
+    parser.add_argument("--max-wall", type=float, default=3600.0, metavar="S",
+                        help="stop after this many wall seconds (default 3600)")
+    parser.add_argument("--exit-when-finished", action="store_true",
+                        help="exit when the node's part of the scenario is done")
+
+
+def _wait_go(go_file: Path, stop: threading.Event, timeout_s: float) -> float | None:
+    """Wait for the go file; return the run's t0 (time.perf_counter) written in it."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not stop.is_set():
+        if go_file.exists():
+            text = go_file.read_text().strip()
+            if text:
+                return float(text)
+        time.sleep(0.001)
+    return None
+
+
+def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
+             stop: threading.Event) -> int:
+    """Build, connect, run and report one node; returns the exit code."""
+    node = NODE_FACTORIES[role](options)
+    spec = spec_from_args(args)
+    bus = open_bus(spec, can_filters=id_filters(node.rx_ids))
+    runner = NodeRunner(
+        node,
+        bus,
+        stop=stop,
+        max_wall_s=args.max_wall,
+        spin_s=getattr(node, "spin_s", 0.0) if args.mode == "realtime" else 0.0,
+        exit_when_finished=args.exit_when_finished,
+    )
+    code = 0
+    scheduler = "SCHED_OTHER"
+    if options.rt_priority > 0:
+        scheduler = request_fifo_priority(options.rt_priority)
+    try:
+        if args.ready_file is not None:
+            args.ready_file.write_text(str(os.getpid()))
+        t0_s = None
+        if args.go_file is not None:
+            t0_s = _wait_go(args.go_file, stop, 60.0)
+            if t0_s is None:
+                return 0 if stop.is_set() else EXIT_NO_GO
+        runner.run(args.mode, t0_s)
+    except BusLost as err:
+        print(f"emb-hil node {role}: {err}", file=sys.stderr)
+        code = EXIT_BUS_LOST
+    finally:
+        if args.stats is not None:
+            tmp = args.stats.with_suffix(".tmp")
+            tmp.write_text(json.dumps({**runner.stats(), "scheduler": scheduler}, indent=1))
+            tmp.replace(args.stats)
+        close_bus(bus)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m hil.nodes.main")
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    stop = threading.Event()
+
+    def on_signal(_signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        return run_node(args.role, options_from_args(args), args, stop)
+    except InputError as err:
+        print(f"emb-hil node {args.role}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    exit_code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # stats are written and the bus is closed: skip the interpreter teardown (numba /
+    # LLVM take about 0.5 s there), so that a run stops its nodes quickly
+    os._exit(exit_code)

@@ -1,0 +1,103 @@
+"""The VCU node: plays a scenario as VCU_BrakeRequest frames every 10 ms.
+
+Cycle semantics (docs/architecture.md): for ECU cycle k with k % 10 == 0 the request
+is the scenario's command at t = k T, rounded to the signal's LSB (1 N, half away
+from zero, saturated; :data:`firmware_model.scaling.CLAMP_FORCE`).
+
+* lockstep: request 0 is sent at the start; request k (k % 10 == 0, k < cycles) is
+  sent when ECU_VoltageCmd of cycle k - 1 arrives (the k-th voltage frame), so it
+  travels while the corner integrates cycle k - 1 and the ECU waits for it;
+* realtime: one tick per 10 ms of wall time, request at t = tick * 10 ms.
+
+It also receives ECU_Status (the DBC names the VCU as its receiver) and counts it.
+
+The frame is packed with the DBC layout and protected with E2E profile 2 (Data ID
+list from the DBC), exactly as the ECU's COM layer checks it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from firmware_model.com_contract import VCU_BRAKE_REQUEST, load_contract
+from firmware_model.e2e import E2EP02Config, P02Protector
+from firmware_model.frames import CanFrame
+from firmware_model.scaling import CLAMP_FORCE
+from hil.nodes.monitor import ID_REQUEST, ID_STATUS, ID_VOLTAGE
+from hil.scenarios import Scenario
+
+REQUEST_EVERY = 10  # ECU cycles per VCU_BrakeRequest
+
+
+class RequestPacker:
+    """VCU_BrakeRequest payloads with counter and CRC (E2E profile 2)."""
+
+    def __init__(self, dbc_path: Path | None = None) -> None:
+        self.layout = load_contract(dbc_path).frame(VCU_BRAKE_REQUEST)
+        assert self.layout.frame_id == ID_REQUEST
+        self.protector = P02Protector(E2EP02Config(self.layout.data_id_list, self.layout.dlc))
+
+    def pack(self, request_raw: int) -> CanFrame:
+        data = self.layout.pack({"BrakeRequest_ClampForce": request_raw})
+        self.protector.protect(data)
+        return CanFrame(ID_REQUEST, bytes(data))
+
+
+class VcuNode:
+    """See the module docstring. ``cycles`` ECU cycles make the scenario."""
+
+    name = "vcu"
+    rx_ids = (ID_VOLTAGE, ID_STATUS)
+
+    def __init__(self, scenario: Scenario, cycles: int, period_s: float = 1e-3) -> None:
+        self.scenario = scenario
+        self.cycles = cycles
+        self.ecu_period_s = period_s
+        self.period_s = period_s * REQUEST_EVERY
+        self.packer = RequestPacker()
+        self.voltage_frames = 0
+        self.status_frames = 0  # ECU_Status received (the VCU is its receiver)
+        self.requests: list[int] = []
+        self._ticks = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.voltage_frames >= self.cycles or self._ticks * REQUEST_EVERY >= self.cycles
+
+    def request_raw(self, cycle: int) -> int:
+        """The request of ECU cycle ``cycle`` in raw N."""
+        return CLAMP_FORCE.physical_to_raw(self.scenario.request_n(cycle * self.ecu_period_s))
+
+    def _request(self, cycle: int) -> list[CanFrame]:
+        raw = self.request_raw(cycle)
+        self.requests.append(raw)
+        return [self.packer.pack(raw)]
+
+    # lockstep
+    def start(self) -> list[CanFrame]:
+        return self._request(0) if self.cycles > 0 else []
+
+    def on_frame(self, frame: CanFrame) -> list[CanFrame]:
+        if frame.arbitration_id == ID_STATUS:
+            self.status_frames += 1
+            return []
+        if frame.arbitration_id != ID_VOLTAGE:
+            return []
+        self.voltage_frames += 1
+        k = self.voltage_frames  # the cycle that comes next
+        if k % REQUEST_EVERY == 0 and k < self.cycles:
+            return self._request(k)
+        return []
+
+    # realtime
+    def tick(self, rx: list[CanFrame]) -> list[CanFrame]:
+        self.voltage_frames += sum(1 for f in rx if f.arbitration_id == ID_VOLTAGE)
+        self.status_frames += sum(1 for f in rx if f.arbitration_id == ID_STATUS)
+        cycle = self._ticks * REQUEST_EVERY
+        if cycle >= self.cycles:
+            return []
+        self._ticks += 1
+        return self._request(cycle)
+
+    def stats(self) -> dict:
+        return {"requests_sent": len(self.requests), "status_frames": self.status_frames}

@@ -1,0 +1,231 @@
+"""`emb-hil run`: the three nodes over a CAN bus, recorded and summarised.
+
+:func:`run_hil` owns the run's life cycle and its invariants:
+
+1. the bus: the default starts a python-can-remote server on 127.0.0.1 (a free
+   port) and stops it at the end; any other :class:`hil.bus.BusSpec` is used as is;
+2. the nodes (corner/plant, ECU, VCU) start as separate processes
+   (:class:`hil.nodes.hosts.ProcessNodes`) or, on ``--bus virtual``, as threads;
+3. this process joins the bus as a passive listener *before* the start signal:
+   every frame goes to the logs (:class:`hil.canlog.CanLogs`) and the
+   :class:`hil.nodes.monitor.BusMonitor` (counts, losses, E2E, trajectory);
+4. the run ends when the ECU has sent the scenario's last voltage frame
+   (``cycles`` frames; realtime also ends at a wall deadline), fails when a node
+   dies (its exit code is reported), when lockstep stalls, or on SIGINT/SIGTERM;
+5. on every exit path the nodes and the server are stopped (nothing left behind)
+   and the log is closed; the summary is built from the monitor and node stats.
+
+Realtime schedule: every node's cycle k is released at ``t0 + phase + k T`` on the
+system-wide monotonic clock (``time.perf_counter``), t0 written into the go file:
+the corner samples at phase 0, the ECU runs at T/2, the VCU at 0 (every 10 T). When
+every frame crosses the bus in less than T/2, a realtime run carries exactly the
+lockstep frames (the corner integrates [k T, (k+1) T) with the command of cycle k,
+as in lockstep). A frame that takes longer reaches its receiver one cycle late; three
+consecutive late ClampForce frames are an ECU sensor timeout (FAULT, by design).
+The summary counts both (``receiver_checks``: timed-out cycles, valid frames) and
+compares the run with the one-process closed loop (``metrics``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
+from hil.bus_server import RemoteBusServer
+from hil.canlog import CanLogs
+from hil.clock import request_fifo_priority
+from hil.nodes.factory import NodeOptions
+from hil.nodes.hosts import NodeFailed, ProcessNodes, ThreadNodes
+from hil.nodes.monitor import BusMonitor
+from hil.supervisor import Interrupted, Supervisor, raise_on_signals
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What to run: scenario options for the nodes, mode, bus, outputs."""
+
+    options: NodeOptions
+    mode: str = "lockstep"
+    bus: BusSpec = BusSpec()
+    log_paths: tuple[Path, ...] = ()
+    stall_timeout_s: float = 10.0
+    progress: bool = True
+    progress_every_s: float = 2.0
+
+
+@dataclass
+class RunResult:
+    """What a run produced; ``error`` is None when it completed."""
+
+    monitor: BusMonitor
+    node_stats: dict[str, dict]
+    wall_s: float
+    bus_description: str
+    error: str | None = None
+    exit_code: int = 0
+    loop_wall_s: float = 0.0  # from the start signal to the last voltage frame
+    phases_s: dict[str, float] | None = None  # start (server, nodes ready), stop
+
+
+START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal
+SERVER_PRIORITY_BOOST = 10  # SCHED_FIFO: the relay server runs above the nodes
+QUIET_S = 0.1  # after the last voltage frame: the bus counts as done after this silence
+DRAIN_MAX_S = 2.0
+
+
+class RunFailed(RuntimeError):
+    """The run could not complete (message says why)."""
+
+
+def _progress(cfg: RunConfig, done: int, total: int, t0: float) -> None:
+    wall = time.perf_counter() - t0
+    sim = done * cfg.options.period_s
+    print(
+        f"emb-hil run: {cfg.mode} {done}/{total} cycles  sim {sim:.2f} s  wall {wall:.1f} s",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _listen(
+    cfg: RunConfig,
+    mon_bus,
+    monitor: BusMonitor,
+    log: CanLogs,
+    nodes: ProcessNodes | ThreadNodes,
+    alive_check: Callable[[], str | None],
+) -> None:
+    """Record frames until the scenario's last voltage frame; raise RunFailed on trouble."""
+    total = cfg.options.cycles
+    t0 = time.perf_counter()
+    last_progress = next_check = t0
+    last_count, last_change = -1, t0
+    wall_limit = t0 + (
+        cfg.options.duration_s * 3 + 30 if cfg.mode == "realtime" else cfg.options.max_wall_s
+    )
+    while monitor.voltage_count < total:
+        try:
+            msg = mon_bus.recv(0.05)
+        except BUS_GONE_ERRORS as err:
+            raise RunFailed(f"bus lost: {err!r}") from err
+        now = time.perf_counter()
+        if msg is not None:
+            log.write(msg)
+            monitor.on_message(msg)
+        if monitor.voltage_count != last_count:
+            last_count, last_change = monitor.voltage_count, now
+        if now < next_check:
+            continue
+        next_check = now + 0.1
+        failed = nodes.failures()
+        if failed:
+            raise RunFailed(nodes.describe(failed))
+        problem = alive_check()
+        if problem:
+            raise RunFailed(problem)
+        if now - last_change > cfg.stall_timeout_s:
+            raise RunFailed(
+                f"{cfg.mode} stalled: no ECU_VoltageCmd for {cfg.stall_timeout_s:.0f} s "
+                f"after {monitor.voltage_count} of {total} cycles"
+            )
+        if now > wall_limit:
+            raise RunFailed(f"run exceeded its wall-time limit at cycle {monitor.voltage_count}")
+        if cfg.progress and now - last_progress >= cfg.progress_every_s:
+            last_progress = now
+            _progress(cfg, monitor.voltage_count, total, t0)
+    # frames the nodes may still be sending (realtime: a late corner's last sensor
+    # frames): record until the bus is quiet for QUIET_S, at most DRAIN_MAX_S
+    end = time.perf_counter() + DRAIN_MAX_S
+    quiet_until = time.perf_counter() + QUIET_S
+    while time.perf_counter() < min(end, quiet_until):
+        try:
+            msg = mon_bus.recv(0.01)
+        except BUS_GONE_ERRORS:
+            break
+        if msg is not None:
+            log.write(msg)
+            monitor.on_message(msg)
+            quiet_until = time.perf_counter() + QUIET_S
+    if cfg.progress:
+        _progress(cfg, monitor.voltage_count, total, t0)
+
+
+def run_hil(cfg: RunConfig) -> RunResult:
+    """Run the scenario over the bus; see the module docstring."""
+    t_start = time.perf_counter()
+    monitor = BusMonitor(cfg.options.period_s)
+    node_stats: dict[str, dict] = {}
+    error: str | None = None
+    code = 0
+    loop_wall_s = 0.0
+    phases: dict[str, float] = {}
+    spec = cfg.bus
+    with contextlib.ExitStack() as stack:
+        workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="emb-hil-run-")))
+        supervisor = stack.enter_context(Supervisor(workdir))
+        log = stack.enter_context(CanLogs(cfg.log_paths))
+        stack.enter_context(raise_on_signals())
+        nodes: ProcessNodes | ThreadNodes | None = None
+        mon_bus = None
+        server: RemoteBusServer | None = None
+        try:
+            if spec.needs_managed_server:
+                server = RemoteBusServer(supervisor)
+                server.start()
+                spec = server.spec()
+                if cfg.options.rt_priority > 0 and server.child:
+                    # before any client connects (its per-client threads inherit it);
+                    # above the nodes, so a spinning ECU never delays the relay
+                    request_fifo_priority(cfg.options.rt_priority + SERVER_PRIORITY_BOOST,
+                                          server.child.pid)
+            if spec.in_process_only:
+                if not spec.channel:
+                    spec = spec.with_channel(f"emb_hil_{id(cfg)}")
+                nodes = ThreadNodes(spec, cfg.mode, cfg.options)
+            else:
+                nodes = ProcessNodes(supervisor, spec, cfg.mode, cfg.options, workdir)
+            mon_bus = open_bus(spec)
+            nodes.start()
+            nodes.wait_ready()
+
+            def alive_check() -> str | None:
+                if server is not None and not server.alive():
+                    code_s = server.child.poll() if server.child else None
+                    return f"bus server died (exit code {code_s})"
+                return None
+
+            t_go = time.perf_counter()
+            phases["start_s"] = t_go - t_start
+            # realtime schedules start a little later, so every node sees the go first
+            t0 = t_go + (START_MARGIN_S if cfg.mode == "realtime" else 0.0)
+            nodes.go(t0)
+            _listen(cfg, mon_bus, monitor, log, nodes, alive_check)
+            loop_wall_s = monitor.last_voltage_wall_s - t0
+        except RuntimeError as err:  # RunFailed, NodeFailed, a server that did not start
+            error, code = str(err), 1
+        except Interrupted as err:
+            error, code = f"interrupted by {err}", err.exit_code
+        finally:
+            t_stop = time.perf_counter()
+            if nodes is not None:
+                node_stats = nodes.stop()
+            close_bus(mon_bus)
+            phases["stop_s"] = time.perf_counter() - t_stop
+            # the server and any remaining child are stopped by the supervisor,
+            # the log is closed by its context manager (in this order, on every path)
+    return RunResult(
+        monitor=monitor,
+        node_stats=node_stats,
+        wall_s=time.perf_counter() - t_start,
+        bus_description=spec.describe(),
+        error=error,
+        exit_code=code,
+        loop_wall_s=loop_wall_s,
+        phases_s=phases,
+    )

@@ -1,0 +1,125 @@
+"""Node logic in one process: cycle semantics of corner, ECU and VCU; the runner."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import pytest
+
+from firmware_model.com_contract import VCU_BRAKE_REQUEST, load_contract
+from firmware_model.frames import CanFrame
+from firmware_model.scaling import CLAMP_FORCE
+from hil.bus import BusSpec, close_bus, id_filters, open_bus
+from hil.closed_loop import run_closed_loop
+from hil.nodes.base import NodeRunner
+from hil.nodes.echo import EchoNode, measure_round_trips
+from hil.nodes.factory import NODE_FACTORIES, NodeOptions
+from hil.nodes.loop_adapter import FullEcuCycle
+from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST, ID_STATUS, ID_VOLTAGE
+from hil.scenarios import get_scenario
+
+OPTS = NodeOptions("paper-fig7", duration_s_override=0.15)
+
+
+def test_vcu_sends_rounded_request_every_tenth_cycle_paced_by_voltage_frames():
+    vcu = NODE_FACTORIES["vcu"](OPTS)
+    layout = load_contract().frame(VCU_BRAKE_REQUEST)
+    frames = vcu.start()
+    for _ in range(OPTS.cycles):
+        frames += vcu.on_frame(CanFrame(ID_VOLTAGE, bytes(4)))
+    scenario = get_scenario("paper-fig7")
+    expected = [CLAMP_FORCE.physical_to_raw(scenario.request_n(k * 1e-3)) for k in range(0, 150, 10)]
+    got = [layout.unpack(f.data)["BrakeRequest_ClampForce"] for f in frames]
+    assert got == expected and expected[10] == 10_000
+    counters = [f.data[1] & 0x0F for f in frames]
+    assert counters[:3] == [1, 2, 3]  # E2E counter, first frame carries 1
+
+
+def test_ecu_runs_cycle_only_when_its_inputs_are_complete():
+    corner = NODE_FACTORIES["plant"](OPTS)
+    ecu = NODE_FACTORIES["ecu"](OPTS)
+    vcu = NODE_FACTORIES["vcu"](OPTS)
+    sensor_frames = corner.start()  # cycle 0: ClampForce + MotorState
+    assert [f.arbitration_id for f in sensor_frames] == [ID_FORCE, ID_MOTOR]
+    out = []
+    for f in sensor_frames:
+        out += ecu.on_frame(f)
+    assert out == [] and ecu.cycle == 0  # cycle 0 also needs VCU_BrakeRequest
+    out = ecu.on_frame(vcu.start()[0])
+    assert [f.arbitration_id for f in out] == [ID_VOLTAGE, ID_STATUS] and ecu.cycle == 1
+    nxt = corner.on_frame(out[0])
+    assert [f.arbitration_id for f in nxt] == [ID_FORCE]  # cycle 1: ClampForce only
+    out = ecu.on_frame(nxt[0])
+    assert [f.arbitration_id for f in out] == [ID_VOLTAGE] and ecu.cycle == 2
+
+
+def test_corner_stops_after_the_scenarios_cycles():
+    corner = NODE_FACTORIES["plant"](dataclasses.replace(OPTS, duration_s_override=0.003))
+    ecu = NODE_FACTORIES["ecu"](OPTS)
+    cmd = ecu.task.step([])[0]  # a valid (0 V) command frame
+    corner.start()
+    sent = [corner.on_frame(cmd) for _ in range(5)]
+    assert [len(s) > 0 for s in sent] == [True, True, False, False, False]
+    assert corner.finished and corner.stats()["cycles_applied"] == 3
+
+
+def _threads_on_virtual(roles, opts, mode="lockstep"):
+    spec = BusSpec("virtual", channel=f"test_nodes_{mode}_{id(opts)}")
+    stop = threading.Event()
+    runners = {}
+    for role in roles:
+        node = NODE_FACTORIES[role](opts)
+        runners[role] = NodeRunner(node, open_bus(spec, can_filters=id_filters(node.rx_ids)),
+                                   stop=stop, max_wall_s=30.0)
+    return spec, stop, runners
+
+
+def test_lockstep_loop_on_virtual_bus_equals_closed_loop_with_full_ecu_frames():
+    opts = NodeOptions("release", duration_s_override=0.4)
+    spec, stop, runners = _threads_on_virtual(("plant", "ecu", "vcu"), opts)
+    listener = open_bus(spec, can_filters=id_filters([ID_VOLTAGE]))
+    threads = [threading.Thread(target=r.run, args=("lockstep",)) for r in runners.values()]
+    for t in threads:
+        t.start()
+    voltage = []
+    try:
+        while len(voltage) < opts.cycles:
+            msg = listener.recv(5.0)
+            assert msg is not None, f"stalled after {len(voltage)} cycles"
+            voltage.append(bytes(msg.data))
+    finally:
+        stop.set()
+        for t in threads:
+            t.join(5)
+        for r in runners.values():
+            close_bus(r.bus)
+        close_bus(listener)
+    adapter = FullEcuCycle()
+    scenario = dataclasses.replace(get_scenario("release"), duration_s=0.4)
+    run_closed_loop(scenario, adapter)
+    assert voltage == adapter.voltage_frames
+    assert runners["plant"].sent[ID_FORCE] == opts.cycles
+    assert runners["ecu"].received[ID_REQUEST] == opts.cycles // 10
+
+
+def test_echo_node_answers_pings_for_round_trip_measurement():
+    spec, stop, runners = _threads_on_virtual(("echo",), OPTS)
+    pinger = open_bus(spec)
+    t = threading.Thread(target=runners["echo"].run, args=("lockstep",))
+    t.start()
+    try:
+        rtts = measure_round_trips(pinger, 20)
+    finally:
+        stop.set()
+        t.join(5)
+        close_bus(pinger)
+    assert len(rtts) == 20 and all(r > 0 for r in rtts)
+    assert isinstance(runners["echo"].node, EchoNode) and runners["echo"].node.echoed == 20
+
+
+def test_unknown_scenario_is_input_error():
+    from firmware_model.errors import InputError
+
+    with pytest.raises(InputError, match="scenario 'nope'"):
+        NodeOptions("nope")

@@ -1,0 +1,30 @@
+"""`emb-hil bench hil` runs end to end and reports its figures (no speed assertions)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
+    """The realtime part is the realtime `emb-hil run` (tested in test_run.py); skipped
+    here (--realtime-duration 0) to keep the suite short."""
+    js = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "bench", "hil", "--scenario", "step", "--duration", "0.1",
+         "--realtime-duration", "0", "--pings", "50", "--json", str(js)],
+        cwd=REPO, capture_output=True, text=True, timeout=180,
+    )
+    assert proc.returncode == 0, proc.stderr
+    fig = json.loads(js.read_text())
+    rtt = fig["bare_round_trip"]
+    assert rtt["before"]["count"] == 50 and rtt["with_2_listeners"]["clients"] == 4
+    lock = fig["lockstep"]
+    assert lock["cycles"] == 100 and lock["cycle_ms"] > 0
+    assert lock["cycle_over_round_trip"] == lock["cycle_ms"] / rtt["median_ms"]
+    assert "realtime" not in fig
+    assert "x bare round trip" in proc.stdout
