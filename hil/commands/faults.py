@@ -1,0 +1,211 @@
+"""`emb-hil faults loop|e2e|report`: inject faults, measure what the brake does."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from firmware_model.com_contract import CONTRACT_FRAMES, load_contract
+from firmware_model.errors import InputError
+from hil.fault_spec import __doc__ as SPEC_DOC
+from hil.fault_report import RUN_CYCLES, markdown_table, run_all, run_experiment
+from hil.reliability import (
+    contract_bit_errors,
+    e2e_config,
+    random_corruption,
+    realistic_frames,
+)
+
+NAME = "faults"
+HELP = "fault injection: measured detection/reaction cycles and E2E detection statistics"
+DESCRIPTION = (
+    "Inject bus faults into the closed loop (real EcuTask, CornerCom and plant, frames\n"
+    "through python-can virtual buses wrapped by hil.faults.FaultInjectingBus, simulated\n"
+    "time) and measure the cycles from injection to detection, safe state and report.\n\n"
+    "  loop   --fault SPEC        one fault, one line of the reliability table\n"
+    "  e2e                        exhaustive 1/2/3-bit and random corruption of every frame\n"
+    "  load                       emb-hil run on a bus flooded by a bounded babbler\n"
+    "  report                     every experiment of docs/reliability.md plus e2e\n"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="verb", metavar="{loop,e2e,load,report}")
+    sub.required = True
+    loop = sub.add_parser(
+        "loop", help="run one fault in the closed loop and print its reaction",
+        description=SPEC_DOC, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    loop.add_argument("--fault", action="append", required=True, metavar="SPEC",
+                      help="fault SPEC (repeatable; grammar above)")
+    loop.add_argument("--cycles", type=int, default=RUN_CYCLES, help="1 ms cycles to run (default 700)")
+    loop.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the reaction as JSON")
+    loop.add_argument("--plot", type=Path, default=None, metavar="PNG", help="plot force, voltage, states")
+    loop.set_defaults(handler=_loop)
+    e2e = sub.add_parser("e2e", help="E2E detection: exhaustive bit errors and random corruption")
+    _e2e_args(e2e)
+    e2e.set_defaults(handler=_e2e)
+    load = sub.add_parser("load", help="emb-hil run on a bus flooded by a bounded babbler process")
+    load.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    load.add_argument("--load-factor", type=float, default=5.0,
+                      help="flood = this many times the contract's worst-case load (default 5)")
+    load.add_argument("--duration", type=float, default=3.0, metavar="S", help="scenario seconds (default 3)")
+    load.add_argument("--json", type=Path, default=None, metavar="PATH", help="the run's summary JSON")
+    load.set_defaults(handler=_load)
+    report = sub.add_parser("report", help="every experiment and the E2E statistics")
+    _e2e_args(report)
+    report.add_argument("--markdown", type=Path, default=None, metavar="PATH", help="write the tables")
+    report.set_defaults(handler=_report)
+
+
+def _e2e_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trials", type=int, default=1_000_000,
+                        help="random corruptions per frame (default 1e6)")
+    parser.add_argument("--seed", type=int, default=2026, help="seed of the random corruptions (frame i uses seed + i)")
+    parser.add_argument("--max-weight", type=int, default=3, choices=(1, 2, 3),
+                        help="exhaustive bit errors up to this many bits (default 3)")
+    parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="write results as JSON")
+
+
+def run(args: argparse.Namespace) -> int:  # pragma: no cover - the verbs' handlers run
+    raise AssertionError("unreachable")
+
+
+def _loop(args: argparse.Namespace) -> int:
+    if not 10 <= args.cycles <= 600_000:
+        raise InputError(f"--cycles {args.cycles}: must be 10..600000")
+    spec = "; ".join(args.fault)
+    reaction, trace, nominal = run_experiment(spec, args.cycles)
+    row = reaction.row()
+    row["voltage_identical_to_fault_free"] = bool((trace.ecu_voltage_raw == nominal.ecu_voltage_raw).all())
+    row["fault_stats"] = trace.fault_stats
+    for key in ("detect_cycles", "reaction_cycles", "reported_cycles", "degraded_cycles", "recovered_cycles"):
+        print(f"{key:18s} {row[key] if row[key] is not None else '-'}")
+    print(f"frames affected    {row['frames_affected']}")
+    print(f"invalid-frame cycles {row['e2e_errors']}")
+    print(f"max |dF| vs fault-free {row['max_force_dev_n']:.0f} N; final ECU state {row['final_state']}")
+    print(f"ECU believed a force > 500 N off the sent one in {row['belief_error_cycles']} cycles "
+          f"(max {row['max_belief_error_n']:.0f} N)")
+    if args.json is not None:
+        args.json.write_text(json.dumps(row, indent=1, default=str) + "\n")
+    if args.plot is not None:
+        from hil.fault_plot import plot_fault_run
+
+        plot_fault_run(reaction, trace, nominal, args.plot)
+    return 0
+
+
+def _load(args: argparse.Namespace) -> int:
+    """Start a loopback python-can-remote server, a babbler client and `emb-hil run` on it."""
+    import subprocess
+    import tempfile
+
+    from hil.bus import close_bus, id_filters, open_bus
+    from hil.bus_server import RemoteBusServer
+    from hil.busload import bus_load
+    from hil.fault_load import Babbler, frames_per_ms_for_load
+    from hil.supervisor import Supervisor
+
+    if not 0 <= args.load_factor <= 10:
+        raise InputError(f"--load-factor {args.load_factor}: must be 0..10")
+    if not 0 < args.duration <= 60:
+        raise InputError(f"--duration {args.duration}: must be in (0, 60] s")
+    per_ms = frames_per_ms_for_load(args.load_factor * bus_load(load_contract()).total_worst)
+    with tempfile.TemporaryDirectory(prefix="emb-hil-load-") as tmp, Supervisor(Path(tmp)) as sup:
+        out = Path(tmp) / "run.json" if args.json is None else args.json
+        server = RemoteBusServer(sup)
+        server.start()
+        if args.mode == "realtime" and server.child is not None:
+            # as `emb-hil run` does for the server it owns: the relay above the nodes (50)
+            from hil.clock import request_fifo_priority
+
+            request_fifo_priority(60, server.child.pid)
+        flood_bus = open_bus(server.spec(), can_filters=id_filters([0x7FF]))
+        babbler = Babbler(flood_bus, per_ms=max(per_ms, 1e-3), max_s=args.duration * 20 + 60,
+                          max_frames=10_000_000 if per_ms > 0 else 1, seed=1)
+        if per_ms > 0:
+            babbler.start()
+        try:
+            run = subprocess.run(
+                [sys.executable, "-m", "hil.cli", "run", "--mode", args.mode, "--scenario", "paper-fig7",
+                 "--duration", repr(args.duration), "--channel", server.url, "--json", str(out), "--quiet"],
+                capture_output=True, text=True, timeout=args.duration * 60 + 120,
+            )
+        finally:
+            babbler.stop()
+            if babbler.is_alive():
+                babbler.join(5)
+            close_bus(flood_bus)
+            server.stop()
+        print(f"flood: {babbler.sent} frames of 0x7F0 ({per_ms:.2f} per ms = {args.load_factor:g} x "
+              f"the worst-case load), {babbler.errors} send errors")
+        print(run.stdout, end="")
+        print(run.stderr, end="", file=sys.stderr)
+    return run.returncode
+
+
+def e2e_results(args: argparse.Namespace) -> dict[str, list[dict]]:
+    if args.trials < 1000:
+        raise InputError(f"--trials {args.trials}: at least 1000")
+    contract = load_contract()
+    exhaustive = []
+    for weight in range(1, args.max_weight + 1):
+        for r in contract_bit_errors(weight):
+            exhaustive.append({**r.__dict__, "missed_examples": list(r.missed_examples)})
+            print(f"{r.frame:18s} {weight}-bit: {r.trials:7d} corruptions, {r.missed} accepted", file=sys.stderr)
+    randoms = []
+    for i, name in enumerate(CONTRACT_FRAMES):
+        t0 = time.perf_counter()
+        r = random_corruption(name, e2e_config(contract, name), realistic_frames(contract, name),
+                              args.trials, args.seed + i)  # independent samples per frame
+        randoms.append({**r.__dict__, "rate": r.rate, "z": r.z, "wall_s": time.perf_counter() - t0})
+        print(f"{name:18s} random: {r.accepted}/{r.trials} accepted (predicted {r.predicted_rate * r.trials:.0f}, "
+              f"z {r.z:+.2f}); CRC alone passed {r.accepted_crc_only}", file=sys.stderr)
+    return {"exhaustive": exhaustive, "random": randoms}
+
+
+def _e2e(args: argparse.Namespace) -> int:
+    results = e2e_results(args)
+    if args.json is not None:
+        args.json.write_text(json.dumps(results, indent=1) + "\n")
+    return 0 if all(r["missed"] == 0 for r in results["exhaustive"]) else 1
+
+
+def e2e_markdown(results: dict[str, list[dict]]) -> str:
+    lines = ["| frame | DLC | 1-bit accepted | 2-bit accepted | 3-bit accepted |", "|---|---|---|---|---|"]
+    by_frame: dict[str, dict[int, dict]] = {}
+    for r in results["exhaustive"]:
+        by_frame.setdefault(r["frame"], {})[r["weight"]] = r
+    for name, weights in by_frame.items():
+        cells = [f"{weights[w]['missed']} of {weights[w]['trials']}" if w in weights else "-" for w in (1, 2, 3)]
+        lines.append(f"| {name} | {weights[1]['length_bytes']} | " + " | ".join(cells) + " |")
+    lines += ["", "| frame | trials | CRC passed | accepted (E2E) | predicted | z |", "|---|---|---|---|---|---|"]
+    for r in results["random"]:
+        lines.append(
+            f"| {r['frame']} | {r['trials']} | {r['accepted_crc_only']} ({r['accepted_crc_only'] / r['trials'] * 256:.3f}/256) "
+            f"| {r['accepted']} ({r['rate']:.3e}) | {r['predicted_rate'] * r['trials']:.1f} ({r['predicted_rate']:.3e}) "
+            f"| {r['z']:+.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def _report(args: argparse.Namespace) -> int:
+    def progress(i: int, n: int, name: str) -> None:
+        print(f"emb-hil faults report: {i}/{n} {name}", file=sys.stderr, flush=True)
+
+    rows = run_all(progress=progress)
+    table = markdown_table(rows)
+    print(table)
+    results = e2e_results(args)
+    e2e_table = e2e_markdown(results)
+    print(e2e_table)
+    if args.markdown is not None:
+        args.markdown.write_text(table + "\n\n" + e2e_table + "\n")
+    if args.json is not None:
+        doc = {"reactions": [{**r.row(), "expect": e.expect, "voltage_identical": same} for e, r, same in rows],
+               **results}
+        args.json.write_text(json.dumps(doc, indent=1, default=str) + "\n")
+    return 0

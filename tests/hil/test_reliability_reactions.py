@@ -1,0 +1,139 @@
+"""Measured reactions of the real ECU and corner to injected bus faults (in one process)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from firmware_model.com_contract import DriverStatus, EcuState
+from firmware_model.ecu_config import EcuConfig
+from hil.fault_loop import FaultLoop
+from hil.fault_report import EXPERIMENTS, run_experiment
+from plant.corner_com import CornerComConfig
+
+ECU = EcuConfig()
+CORNER = CornerComConfig()
+FORCE_TIMEOUT = ECU.force_timeout_cycles  # 3: FAULT in the 3rd cycle without a valid frame
+STATUS_EVERY = ECU.status_period_cycles
+
+
+LOOP = FaultLoop(None)  # parameters and controller tables loaded once for the module
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return LOOP.run(700)
+
+
+def react(spec: str, nominal):  # noqa: ANN001, ANN201
+    reaction, trace, _ = run_experiment(spec, 700, nominal, LOOP)
+    return reaction, trace
+
+
+def test_fault_free_loop_brakes_to_the_request_and_stays_active(nominal) -> None:  # noqa: ANN001
+    assert (nominal.ecu_state[10:] == EcuState.ACTIVE).all()
+    assert abs(nominal.clamp_force_n[400] - 10_000) < 100
+    assert (nominal.corner_driver_status[10:] == DriverStatus.ACTIVE).all()
+
+
+def test_force_sensor_silent_gives_fault_and_zero_volt_within_the_sensor_timeout(nominal) -> None:  # noqa: ANN001
+    r, tr = react("drop@CORNER_ClampForce:start=400", nominal)
+    assert r.detect_cycles == 0
+    assert r.reaction_cycles == FORCE_TIMEOUT - 1
+    k = 400 + r.reaction_cycles
+    assert (tr.ecu_voltage_raw[k:] == 0).all() and (tr.ecu_drive_enable[k:] == 0).all()
+    assert (tr.corner_voltage_raw[k + 1 :] == 0).all()  # the driver applies what it got
+    assert r.reported_cycles is not None and r.reported_cycles <= r.reaction_cycles + STATUS_EVERY
+
+
+@pytest.mark.parametrize("count", [1, FORCE_TIMEOUT - 1])
+def test_losses_shorter_than_the_timeout_are_tolerated(nominal, count: int) -> None:  # noqa: ANN001
+    r, tr = react(f"drop@CORNER_ClampForce:start=400,count={count}", nominal)
+    assert r.detect_cycles == 0 and r.reaction_cycles is None
+    assert (tr.ecu_state[400:] == EcuState.ACTIVE).all()
+
+
+def test_burst_of_losses_faults_then_recovers_after_the_recovery_run(nominal) -> None:  # noqa: ANN001
+    r, _ = react("drop@CORNER_ClampForce:start=400,count=5", nominal)
+    assert r.reaction_cycles == FORCE_TIMEOUT - 1
+    # 5 lost, then E2E SYNC on the first frame after the gap, then 20 valid frames
+    assert r.recovered_cycles is not None
+    assert r.recovered_cycles >= 5 + ECU.fault_recovery_frames
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "seed=2; flip@CORNER_ClampForce:start=400",
+        "seed=3; flip@CORNER_ClampForce:start=400,bits=3",
+        "counter@CORNER_ClampForce:start=400,mode=freeze",
+        "counter@CORNER_ClampForce:start=400,mode=repeat",
+        "counter@CORNER_ClampForce:start=400,mode=skip,by=5",
+    ],
+)
+def test_corrupted_or_stale_force_frames_are_rejected_and_give_fault(nominal, spec: str) -> None:  # noqa: ANN001
+    r, tr = react(spec, nominal)
+    assert r.e2e_errors >= 299  # every affected frame flagged by the E2E check
+    assert r.reaction_cycles is not None and r.reaction_cycles <= FORCE_TIMEOUT
+    assert (tr.ecu_voltage_raw[400 + r.reaction_cycles :] == 0).all()
+
+
+def test_single_corrupted_frame_is_flagged_in_the_next_status_frame(nominal) -> None:  # noqa: ANN001
+    r, tr = react("flip@CORNER_ClampForce:start=400,count=1", nominal)
+    assert r.e2e_errors == 1 and r.reaction_cycles is None
+    flagged = [k for k, s in tr.status_frames if s["Status_FltForceE2E"]]
+    assert flagged == [400]  # cycle 400 sends a status frame after its COM receive
+
+
+def test_voltage_command_loss_trips_the_corner_watchdog(nominal) -> None:  # noqa: ANN001
+    for spec in ("drop@ECU_VoltageCmd:start=400", "seed=6; flip@ECU_VoltageCmd:start=400"):
+        r, tr = react(spec, nominal)
+        assert r.reaction_cycles == CORNER.watchdog_cycles - 1, spec
+        k = 400 + r.reaction_cycles
+        assert (tr.corner_voltage_raw[k:] == 0).all()
+        assert (tr.corner_driver_status[k:] == DriverStatus.WATCHDOG).all()
+        assert r.reported_cycles is not None  # the ECU reports the watchdog flag
+
+
+def test_motor_state_and_request_timeouts_count_from_the_last_valid_frame(nominal) -> None:  # noqa: ANN001
+    r, _ = react("drop@CORNER_MotorState:start=40", nominal)
+    assert r.reaction_cycles == ECU.motor_state_timeout_cycles - 10  # last valid frame at 390
+    r, tr = react("drop@VCU_BrakeRequest:start=40", nominal)
+    assert r.reaction_cycles is None and r.degraded_cycles == ECU.request_timeout_cycles - 10
+    k = 400 + r.degraded_cycles
+    hold_end = k + ECU.degraded_hold_cycles
+    assert (tr.ecu_state[k:] == EcuState.DEGRADED).all()
+    assert tr.clamp_force_n[hold_end - 1] > 9_000  # request held
+    assert tr.clamp_force_n[-1] < tr.clamp_force_n[hold_end - 1]  # then released
+
+
+def test_stuck_sensor_is_not_detected_by_e2e_and_overclamps(nominal) -> None:  # noqa: ANN001
+    """A documented gap: a stuck value with a valid CRC passes E2E; only a
+    plausibility check could see it."""
+    r, tr = react("stuck@CORNER_ClampForce:start=400,value=5000", nominal)
+    assert r.detect_cycles is None and r.e2e_errors == 0
+    assert tr.clamp_force_n[-1] > 20_000
+
+
+def test_unrelated_frames_at_five_times_the_bus_load_change_nothing(nominal) -> None:  # noqa: ANN001
+    spec = "seed=7; babble@CORNER_ClampForce:id=0x7F0,n=9,dlc=8,max=100000,s=10"
+    r, tr = react(spec, nominal)
+    assert r.frames_affected == 9 * 700
+    assert np.array_equal(tr.ecu_voltage_raw, nominal.ecu_voltage_raw)  # lockstep kept
+    assert tr.ecu_frames_rx == nominal.ecu_frames_rx + 9 * 700  # all drained each cycle
+
+
+def test_same_spec_and_seed_give_identical_runs(nominal) -> None:  # noqa: ANN001
+    spec = "seed=11; drop@CORNER_ClampForce:start=300,p=0.3; delay@ECU_VoltageCmd:start=300,jitter=2"
+    _, a = react(spec, nominal)
+    _, b = react(spec, nominal)
+    assert np.array_equal(a.ecu_voltage_raw, b.ecu_voltage_raw)
+    assert np.array_equal(a.clamp_force_n, b.clamp_force_n)
+    _, c = react(spec.replace("seed=11", "seed=12"), nominal)
+    assert not np.array_equal(a.ecu_voltage_raw, c.ecu_voltage_raw)
+
+
+def test_every_report_experiment_runs_and_names_one_frame(nominal) -> None:  # noqa: ANN001
+    for exp in EXPERIMENTS:
+        r, _ = react(exp.spec, nominal)
+        assert r.frames_affected > 0, exp.name
