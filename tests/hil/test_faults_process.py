@@ -47,6 +47,26 @@ def _count_force_lines(log: Path) -> int:
     return sum(1 for line in text.splitlines() if " B0 " in line and " Rx " in line)
 
 
+def _ecu_is_driving(log: Path) -> bool:
+    """True when the newest ECU_VoltageCmd in the ASC log has DriveEnable 1 and a voltage.
+
+    A realtime run on a loaded machine can be in a FAULT episode (bus latency tripping
+    the 3-cycle sensor timeout) at any moment; the kill must land while the ECU drives,
+    or there is no reaction to observe. DriveEnable is bit 12 (byte 1, bit 4), the
+    voltage bytes 2-3 (docs/contract.md).
+    """
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except FileNotFoundError:
+        return False
+    for line in reversed(lines[:-1]):  # the last line may still be being written
+        if " A0 " in line and " Rx " in line:
+            fields = line.split()
+            data = [int(b, 16) for b in fields[fields.index("d") + 2 :][:4]]
+            return len(data) == 4 and bool(data[1] & 0x10) and (data[2] | data[3]) != 0
+    return False
+
+
 def _run_and_kill(tmp_path: Path, victim: str) -> tuple[subprocess.CompletedProcess, Path, list[int]]:
     """Start a realtime run, SIGKILL ``victim`` (plant, ecu or server) mid-brake."""
     log = tmp_path / "run.asc"
@@ -56,10 +76,10 @@ def _run_and_kill(tmp_path: Path, victim: str) -> tuple[subprocess.CompletedProc
     family: list[int] = []
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
-        while _count_force_lines(log) < MID_BRAKE_FORCE_FRAMES:
+        while _count_force_lines(log) < MID_BRAKE_FORCE_FRAMES or not _ecu_is_driving(log):
             assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "run did not reach mid-brake"
-            time.sleep(0.05)
+            assert time.monotonic() < deadline, "run did not reach mid-brake with the ECU driving"
+            time.sleep(0.02)
         children = psutil.Process(proc.pid).children(recursive=True)
         family = [c.pid for c in children]
         target = None
