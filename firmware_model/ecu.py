@@ -54,7 +54,11 @@ from firmware_model.ecu_config import EcuConfig
 from firmware_model.frames import CanFrame
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
 
-__all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController"]
+__all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController", "ECU_INPUTS", "ECU_OUTPUTS"]
+
+#: the frames the ECU task receives and sends (contract names, in this order)
+ECU_INPUTS = (VCU_BRAKE_REQUEST, CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE)
+ECU_OUTPUTS = (ECU_VOLTAGE_CMD, ECU_STATUS)
 
 _RUNNING = frozenset({EcuState.ACTIVE, EcuState.DEGRADED})
 _FRAME_CAP = 1_000_000
@@ -91,7 +95,7 @@ class EcuTask:
                 CORNER_MOTOR_STATE: cfg.motor_state_timeout_cycles,
                 VCU_BRAKE_REQUEST: cfg.request_timeout_cycles,
             },
-            tx=(ECU_VOLTAGE_CMD, ECU_STATUS),
+            tx=ECU_OUTPUTS,
         )
         self.cycle = 0
         self.state = EcuState.INIT

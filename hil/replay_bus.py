@@ -129,6 +129,27 @@ def _schedule(
             yield j, _Due((j * period + frame.time_s) / speed, message)
 
 
+def _record_send(
+    result: PlaybackResult,
+    loop: int,
+    due: _Due,
+    t_due: float,
+    t_call: float,
+    t_done: float,
+    progress: Progress | None,
+    total: int,
+) -> None:
+    """Record one sent frame: timing error ``t_call - t_due`` and send-call duration
+    ``t_done - t_call`` (s, on the ``now`` clock), counts, then report progress."""
+    result.errors_s.append(t_call - t_due)
+    result.due_s.append(due.due_rel_s)
+    result.send_s.append(t_done - t_call)
+    result.frames_sent += 1
+    result.loops = loop + 1
+    if progress is not None:
+        progress(result.frames_sent, total)
+
+
 def _pace_own(
     schedule: Iterable[tuple[int, _Due]],
     bus: can.BusABC,
@@ -150,13 +171,7 @@ def _pace_own(
         t_call = now()
         bus.send(due.message)
         t_done = now()
-        result.errors_s.append(t_call - t_due)
-        result.due_s.append(due.due_rel_s)
-        result.send_s.append(t_done - t_call)
-        result.frames_sent += 1
-        result.loops = loop + 1
-        if progress is not None:
-            progress(result.frames_sent, total)
+        _record_send(result, loop, due, t_due, t_call, t_done, progress, total)
 
 
 def _pace_messagesync(
@@ -196,13 +211,7 @@ def _pace_messagesync(
             return
         bus.send(msg)
         t_done = now()
-        result.errors_s.append(t_call - t_due)
-        result.due_s.append(due.due_rel_s)
-        result.send_s.append(t_done - t_call)
-        result.frames_sent += 1
-        result.loops = loop + 1
-        if progress is not None:
-            progress(result.frames_sent, total)
+        _record_send(result, loop, due, t_due, t_call, t_done, progress, total)
 
 
 #: pacer name -> pacing loop

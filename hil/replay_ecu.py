@@ -52,16 +52,8 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from firmware_model.com_contract import (
-    CORNER_CLAMP_FORCE,
-    CORNER_MOTOR_STATE,
-    ECU_STATUS,
-    ECU_VOLTAGE_CMD,
-    VCU_BRAKE_REQUEST,
-    Contract,
-    load_contract,
-)
-from firmware_model.ecu import EcuTask, RawController
+from firmware_model.com_contract import ECU_STATUS, ECU_VOLTAGE_CMD, Contract, load_contract
+from firmware_model.ecu import ECU_INPUTS, ECU_OUTPUTS, EcuTask, RawController
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame, FrameLayout
@@ -76,8 +68,6 @@ ALIGN_WINDOW_S = 2 * PERIOD_S
 #: revisions one failure may try before the cycle is reported as a mismatch
 ALIGN_BACKTRACK = 4
 ALIGN_BUDGET = 64
-ECU_INPUTS = (VCU_BRAKE_REQUEST, CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE)
-ECU_OUTPUTS = (ECU_VOLTAGE_CMD, ECU_STATUS)
 
 
 @dataclass

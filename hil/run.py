@@ -15,6 +15,11 @@
 5. on every exit path the nodes and the server are stopped (nothing left behind)
    and the log is closed; the summary is built from the monitor and node stats.
 
+``--fault SPEC``: every node wraps its own bus in a fault injector (the node processes
+in :func:`hil.nodes.main.run_node`, the ``--bus virtual`` threads here); the listener
+is never wrapped, so the log shows the wire. Loss-type faults need ``--mode realtime``
+(:func:`hil.nodes.factory.check_fault_mode`).
+
 Realtime schedule: every node's cycle k is released at ``t0 + phase + k T`` on the
 system-wide monotonic clock (``time.perf_counter``), t0 written into the go file:
 the corner samples at phase 0, the ECU runs at T/2, the VCU at 0 (every 10 T). When
@@ -40,7 +45,7 @@ from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
 from hil.bus_server import RemoteBusServer
 from hil.canlog import CanLogs
 from hil.clock import request_fifo_priority
-from hil.nodes.factory import NodeOptions
+from hil.nodes.factory import NodeOptions, check_fault_mode, wrap_node_bus
 from hil.nodes.hosts import NodeFailed, ProcessNodes, ThreadNodes
 from hil.nodes.monitor import BusMonitor
 from hil.supervisor import Interrupted, Supervisor, raise_on_signals
@@ -57,6 +62,9 @@ class RunConfig:
     stall_timeout_s: float = 10.0
     progress: bool = True
     progress_every_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        check_fault_mode(self.options, self.mode)  # InputError: loss faults in lockstep
 
 
 @dataclass
@@ -77,6 +85,7 @@ START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal
 SERVER_PRIORITY_BOOST = 10  # SCHED_FIFO: the relay server runs above the nodes
 QUIET_S = 0.1  # after the last voltage frame: the bus counts as done after this silence
 DRAIN_MAX_S = 2.0
+SCHEDULE_GRACE_S = 0.5  # realtime with faults: wait this long past the last release
 
 
 class RunFailed(RuntimeError):
@@ -109,7 +118,17 @@ def _listen(
     wall_limit = t0 + (
         cfg.options.duration_s * 3 + 30 if cfg.mode == "realtime" else cfg.options.max_wall_s
     )
+    # realtime with --fault: ECU_VoltageCmd frames may be dropped on purpose, so the run
+    # also ends when the schedule is over (last release + SCHEDULE_GRACE_S) and the
+    # ECU has been silent for QUIET_S; the summary counts the frames that never came
+    schedule_end = (
+        t0 + START_MARGIN_S + cfg.options.duration_s + SCHEDULE_GRACE_S
+        if cfg.mode == "realtime" and cfg.options.faults else None
+    )
     while monitor.voltage_count < total:
+        if (schedule_end is not None and time.perf_counter() > schedule_end
+                and time.perf_counter() - last_change > QUIET_S):
+            break
         try:
             msg = mon_bus.recv(0.05)
         except BUS_GONE_ERRORS as err:
@@ -190,8 +209,13 @@ def run_hil(cfg: RunConfig) -> RunResult:
                 nodes = ThreadNodes(spec, cfg.mode, cfg.options)
             else:
                 nodes = ProcessNodes(supervisor, spec, cfg.mode, cfg.options, workdir)
-            mon_bus = open_bus(spec)
+            mon_bus = open_bus(spec)  # the analyser's view: the wire, never wrapped
             nodes.start()
+            if isinstance(nodes, ThreadNodes):
+                # --fault: the in-process nodes wrap their buses as the node processes
+                # do (hil.nodes.main.run_node); their threads wait for go() until here
+                for role, runner in nodes.runners.items():
+                    runner.bus = wrap_node_bus(runner.bus, cfg.options, role)
             nodes.wait_ready()
 
             def alive_check() -> str | None:

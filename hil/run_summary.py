@@ -19,7 +19,15 @@ nodes report (their frame counts, E2E/timeout counters and task timing):
 * ``timing``: realtime period jitter p50/p99/max, release latency, overruns per node;
 * ``voltage_frames_sha256``: digest of the ECU_VoltageCmd payload sequence (two
   lockstep runs of one scenario give the same digest);
-* ``wall_s``, ``sim_s``, ``sim_s_per_wall_s``.
+* ``wall_s``, ``sim_s``, ``sim_s_per_wall_s``;
+* ``faults`` (only with ``--fault``): the plan, per node and fault what its wrapper
+  did (frames matched, affected, per action: dropped / flipped / delayed / ...; first
+  and last affected frame with its cycle and time) and the ``reaction`` in ECU cycles
+  from the first affected frame: the ECU's state change (its own state history, exact
+  cycles), the first ECU_Status reporting it on the bus, the first ECU_VoltageCmd on
+  the bus with 0 V and DriveEnable 0, the return to the state before, and the corner
+  driver watchdog trips. Only the listener's bus is never wrapped: ``frames`` is the
+  wire (after the senders' faults).
 
 Realtime tolerance (:data:`REALTIME_TOLERANCE`), from six realtime runs of paper-fig7 on
 the default bus on a shared, loaded 2-vCPU VM (2026-12-13): in the five runs without an
@@ -92,6 +100,84 @@ def _frames(monitor: BusMonitor, node_stats: dict[str, dict]) -> dict[str, Any]:
             entry["receiver_checks"] = checks
         out[key] = entry
     return out
+
+
+def _reaction(inject_cycle: int | None, monitor: BusMonitor,
+              node_stats: dict[str, dict]) -> dict[str, Any]:
+    """Cycles from the first affected frame to the ECU's reaction (see module doc)."""
+    ecu_hist = node_stats.get("ecu", {}).get("state_history", [])
+    out: dict[str, Any] = {
+        "injection_cycle": inject_cycle,
+        "corner_watchdog_trips": node_stats.get("plant", {}).get("watchdog_trips"),
+        "ecu_final_state": node_stats.get("ecu", {}).get("final_state"),
+    }
+    if inject_cycle is None:
+        return out
+    before = [h for h in ecu_hist if h["cycle"] < inject_cycle]
+    state_before = before[-1]["state"] if before else None
+    change = next((h for h in ecu_hist if h["cycle"] >= inject_cycle
+                   and h["state"] != state_before), None)
+    out["ecu_state_before"] = state_before
+    out["ecu_reaction_state"] = change["state"] if change else None
+    out["ecu_reaction_cycle"] = change["cycle"] if change else None
+    out["ecu_reaction_after_cycles"] = change["cycle"] - inject_cycle if change else None
+    reported = recovered = None
+    if change is not None:
+        reported = next((h["cycle"] for h in monitor.state_history
+                         if h["cycle"] >= change["cycle"] and h["state"] == change["state"]), None)
+        recovered = next((h["cycle"] for h in ecu_hist if h["cycle"] > change["cycle"]
+                          and h["state"] == state_before), None)
+    out["reported_on_bus_cycle"] = reported
+    out["reported_after_cycles"] = None if reported is None else reported - inject_cycle
+    traj = monitor.trajectory
+    zero = next((k for k in range(inject_cycle, len(traj.voltage_raw))
+                 if traj.voltage_raw[k] == 0 and traj.drive_enable[k] == 0), None)
+    # k-th ECU_VoltageCmd on the bus (= ECU cycle k unless voltage frames were dropped)
+    out["zero_voltage_frame"] = zero
+    out["zero_voltage_after_cycles"] = None if zero is None else zero - inject_cycle
+    out["recovered_cycle"] = recovered
+    out["recovered_after_cycles"] = None if recovered is None else recovered - inject_cycle
+    return out
+
+
+#: what each fault action does to a frame, for the per-node totals
+ACTION_TOTALS = {"drop": "dropped", "flip": "flipped", "delay": "delayed",
+                 "freeze": "counter_frozen", "repeat": "repeated", "skip": "counter_skipped",
+                 "stuck": "stuck", "babble": "babble_events"}
+
+
+def fault_summary(monitor: BusMonitor, options: NodeOptions,
+                  node_stats: dict[str, dict]) -> dict[str, Any] | None:
+    """The injected-fault section of the summary (None without ``--fault``)."""
+    plan = options.fault_plan
+    if plan is None:
+        return None
+    injected = []
+    per_node: dict[str, dict[str, int]] = {}
+    for role, stats in node_stats.items():
+        report = stats.get("faults")
+        if not report:
+            continue
+        totals = per_node.setdefault(role, {})
+        for fault in report["faults"]:
+            if not fault["matched"]:
+                continue  # this node never sent/received a frame the fault matches
+            injected.append({"node": role, **fault})
+            for action, n in fault["actions"].items():
+                key = ACTION_TOTALS.get(action, action)
+                totals[key] = totals.get(key, 0) + n
+            if "babble_frames" in fault:
+                totals["babble_frames"] = totals.get("babble_frames", 0) + fault["babble_frames"]
+    cycles = [f["first"]["cycle"] for f in injected
+              if f["first"] is not None and f["first"]["cycle"] is not None]
+    return {
+        "spec": list(options.faults),
+        "plan": plan.describe(),
+        "seed": plan.seed,
+        "per_node": per_node,
+        "injected": injected,
+        "reaction": _reaction(min(cycles) if cycles else None, monitor, node_stats),
+    }
 
 
 def _bus_metrics(voltage_raw: list[int], force_raw: list[int], options: NodeOptions) -> dict:
@@ -211,6 +297,9 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
         "timing": timing,
         "nodes": result.node_stats,
     }
+    faults = fault_summary(monitor, options, result.node_stats)
+    if faults is not None:
+        summary["faults"] = faults
     return summary
 
 
@@ -238,6 +327,7 @@ def terminal_lines(summary: dict[str, Any]) -> list[str]:
             f"recv {f['received']}  lost(counter) {f['lost_counter_gaps']}  "
             f"lost(sent-recv) {lost}  e2e(bus) {f['e2e_crc_errors']}  e2e(receiver) {rx_e2e}"
         )
+    lines.extend(fault_lines(summary.get("faults")))
     states = " -> ".join(f"{s['state']}@{s['t_s']:.3f}s" for s in summary["ecu_state_history"])
     lines.append(f"ECU states: {states or '(no ECU_Status seen)'}")
     for role, t in summary["timing"].items():
@@ -259,6 +349,35 @@ def terminal_lines(summary: dict[str, Any]) -> list[str]:
             + (f" ({'; '.join(m['tolerance_violations'])})" if m["tolerance_violations"] else ""))
     if summary["error"]:
         lines.append(f"FAILED: {summary['error']}")
+    return lines
+
+
+def fault_lines(faults: dict[str, Any] | None) -> list[str]:
+    """Terminal lines of the injected-fault section (none without faults)."""
+    if not faults:
+        return []
+    lines = [f"faults: {faults['plan']}"]
+    for f in faults["injected"]:
+        first = f["first"] or {}
+        where = (f" first at frame {first['frame_index']}"
+                 + (f" (cycle {first['cycle']})" if first.get("cycle") is not None else "")
+                 if first else "")
+        lines.append(f"  {f['node']} {f['direction']} {f['fault']}: matched {f['matched']}, "
+                     f"affected {f['affected']} {f['actions']}{where}")
+    for role, totals in faults["per_node"].items():
+        if totals:
+            lines.append(f"  {role} totals: " + ", ".join(f"{k} {v}" for k, v in totals.items()))
+    r = faults["reaction"]
+    if r.get("injection_cycle") is not None:
+        def after(key: str) -> str:
+            v = r.get(key)
+            return "-" if v is None else f"+{v}"
+        lines.append(
+            f"  reaction from cycle {r['injection_cycle']}: ECU {r.get('ecu_state_before')} -> "
+            f"{r.get('ecu_reaction_state') or '(no change)'} {after('ecu_reaction_after_cycles')}, "
+            f"0 V/DriveEnable 0 on bus {after('zero_voltage_after_cycles')}, ECU_Status "
+            f"{after('reported_after_cycles')}, recovered {after('recovered_after_cycles')} "
+            f"cycles; corner watchdog trips {r.get('corner_watchdog_trips')}")
     return lines
 
 

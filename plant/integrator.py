@@ -79,22 +79,24 @@ def _rk4_step(x, voltage_v, dt, p, k1, k2, k3, k4, tmp):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _rk4_work_arrays():
+    """The scratch arrays of ``_rk4_step``: k1, k2, k3, k4 and the stage state, N_STATES each."""
+    n = N_STATES
+    return np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def advance(x: np.ndarray, voltage_v: float, n_steps: int, dt: float, last_dt: float,
             p: np.ndarray) -> bool:
     """Integrate ``x`` in place: ``n_steps`` RK4 steps of ``dt`` then one of ``last_dt``
     (skipped when 0), voltage held. The whole loop runs compiled. Returns False when
     the state became non-finite."""
-    n = N_STATES
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
+    k1, k2, k3, k4, tmp = _rk4_work_arrays()
     for _ in range(n_steps):
         _rk4_step(x, voltage_v, dt, p, k1, k2, k3, k4, tmp)
     if last_dt > 0.0:
         _rk4_step(x, voltage_v, last_dt, p, k1, k2, k3, k4, tmp)
-    for j in range(n):
+    for j in range(N_STATES):
         if not math.isfinite(x[j]):
             return False
     return True
@@ -105,15 +107,10 @@ def advance_record(x: np.ndarray, voltage_v: float, n_steps: int, dt: float,
                    p: np.ndarray, out: np.ndarray, row0: int) -> None:
     """Like ``advance`` (whole steps only) but stores the state after every step in
     ``out[row0 + k]``, k = 0 .. n_steps-1."""
-    n = N_STATES
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
+    k1, k2, k3, k4, tmp = _rk4_work_arrays()
     for k in range(n_steps):
         _rk4_step(x, voltage_v, dt, p, k1, k2, k3, k4, tmp)
-        for j in range(n):
+        for j in range(N_STATES):
             out[row0 + k, j] = x[j]
 
 

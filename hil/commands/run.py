@@ -30,7 +30,13 @@ files, --can-config), puts them on that bus.
 
 Modes: lockstep (paced by frames, deterministic, faster than real time) and
 realtime (wall clock, ECU task at 1 kHz; the summary gives jitter and overruns).
-Exit code 1 when a node dies or the run stalls; 130/143 on SIGINT/SIGTERM.
+Faults: --fault SPEC (repeatable; grammar in hil/fault_spec.py, docs/reliability.md)
+wraps every node's bus in a seeded fault injector (drop, delay, flip, counter,
+babble, stuck); the summary's "faults" section says what was injected and how the
+ECU reacted (cycles to FAULT, 0 V, ECU_Status, recovery). Frame loss needs
+--mode realtime (lockstep is paced by frames: a lost frame would stall it).
+Exit code 1 when a node dies or the run stalls; 2 on bad input (a bad SPEC, loss
+faults with lockstep); 130/143 on SIGINT/SIGTERM.
 """
 
 

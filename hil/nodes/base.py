@@ -96,6 +96,7 @@ class NodeRunner:
         self.sent: Counter[int] = Counter()
         self.received: Counter[int] = Counter()
         self.clock: RealtimeClock | None = None
+        self.t0_s: float | None = None  # start of the run on the ``now`` clock
         self._pending: list[CanFrame] = []
 
     # -- bus I/O (the only place that touches the bus) -----------------------------
@@ -123,6 +124,7 @@ class NodeRunner:
     def run(self, mode: str, t0_s: float | None = None) -> None:
         """Run ``mode``; realtime cycle k is released at ``t0_s + phase_s + k T``
         (``t0_s`` on the ``now`` clock, shared by all nodes of a run; default now)."""
+        self.t0_s = self.now() if t0_s is None else t0_s
         if mode == "lockstep":
             self.run_lockstep()
         elif mode == "realtime":
@@ -207,6 +209,11 @@ class NodeRunner:
             "received": {f"0x{k:03X}": v for k, v in sorted(self.received.items())},
             **self.node.stats(),
         }
+        if callable(getattr(self.bus, "fault_stats", None)):
+            # the node's bus is a fault-injecting wrapper (--fault): what it did
+            from hil.nodes.factory import fault_report
+
+            out["faults"] = fault_report(self.bus, self.t0_s)
         if self.clock is not None:
             out["timing"] = {
                 **self.clock.stats.summary(),

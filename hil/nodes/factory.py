@@ -4,6 +4,14 @@
 corner), ``ecu`` (EcuTask with the fixed-point fuzzy controller) or ``vcu`` (the
 scenario). :class:`NodeOptions` travels to child processes as flags
 (:meth:`NodeOptions.to_argv` / :func:`options_from_args`).
+
+Fault injection (``--fault SPEC``, repeatable; grammar in :mod:`hil.fault_spec`,
+docs/reliability.md): every node wraps its own bus in a
+:class:`hil.faults.FaultInjectingBus` with the whole plan (:func:`wrap_node_bus`), so a
+``dir=tx`` fault acts on the frames a node sends (only the sender of a frame id ever
+matches it), a ``dir=rx`` fault on the frames a node receives. Each role draws from its
+own seeded stream (:data:`ROLE_SALT`). Lockstep is paced by frames and assumes lossless
+delivery, so :func:`check_fault_mode` rejects loss-type faults there (see its docstring).
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from firmware_model.errors import InputError
+from hil.fault_spec import FaultPlan, FaultSpec, parse_fault_spec
 from hil.scenarios import get_scenario
 
 PERIOD_S = 1e-3  # the ECU task period T (architecture.md)
@@ -36,9 +45,13 @@ class NodeOptions:
     spin_s: float = 3e-4
     max_wall_s: float = 3600.0
     rt_priority: int = 0  # SCHED_FIFO priority of the nodes and the server (0 = normal)
+    faults: tuple[str, ...] = ()  # --fault SPEC texts (hil.fault_spec); () = no faults
 
     def __post_init__(self) -> None:
         get_scenario(self.scenario)  # InputError for an unknown name
+        object.__setattr__(self, "faults", tuple(self.faults))
+        if self.faults:
+            parse_fault_spec(self.faults)  # InputError (one line) for a bad SPEC
         if self.duration_s_override is not None and not (
             0 < self.duration_s_override <= 3600
         ):
@@ -49,6 +62,11 @@ class NodeOptions:
         if self.duration_s_override is not None:
             return self.duration_s_override
         return get_scenario(self.scenario).duration_s
+
+    @property
+    def fault_plan(self) -> FaultPlan | None:
+        """The parsed ``--fault`` plan, None without faults."""
+        return parse_fault_spec(self.faults) if self.faults else None
 
     @property
     def cycles(self) -> int:
@@ -64,6 +82,8 @@ class NodeOptions:
         if self.tables_path is not None:
             argv += ["--tables", str(self.tables_path)]
         argv += ["--spin", repr(self.spin_s), "--rt-priority", str(self.rt_priority)]
+        for spec in self.faults:
+            argv.append(f"--fault={spec}")  # one token: a SPEC may contain spaces
         return argv
 
 
@@ -81,6 +101,12 @@ def add_node_arguments(parser: argparse.ArgumentParser) -> None:
                         help="SCHED_FIFO priority 1..99 for the nodes and the bus server, "
                         "0 = normal scheduler (default: 50 in `run --mode realtime`, else 0); "
                         "without CAP_SYS_NICE it is refused and the stats say so")
+    parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                        help="inject bus faults (repeatable), e.g. "
+                        "'seed=7; drop@CORNER_ClampForce:start=150,count=5'; kinds drop, delay, "
+                        "flip, counter, babble, stuck; grammar: hil/fault_spec.py, "
+                        "docs/reliability.md (`emb-hil faults loop --help`). Every node wraps its "
+                        "bus with the plan; lockstep rejects frame loss (use --mode realtime)")
 
 
 def options_from_args(args: argparse.Namespace) -> NodeOptions:
@@ -96,7 +122,113 @@ def options_from_args(args: argparse.Namespace) -> NodeOptions:
             else (DEFAULT_RT_PRIORITY if getattr(args, "mode", "") == "realtime"
                   and getattr(args, "command", "") == "run" else 0)
         ),
+        faults=tuple(getattr(args, "fault", None) or ()),
     )
+
+
+#: per role: the salt of its fault streams (the values of hil.fault_loop.NODE_SALT, so a
+#: SPEC draws the same decisions in `emb-hil faults loop` and in `emb-hil run`)
+ROLE_SALT: dict[str, int] = {"plant": 1, "ecu": 2, "vcu": 3, "echo": 4}
+
+#: frames a lockstep node waits for before its next step (docs/architecture.md, cycle
+#: semantics): the ECU for ClampForce (+ MotorState, BrakeRequest every 10th cycle), the
+#: corner and the VCU for ECU_VoltageCmd. ECU_Status paces nobody.
+LOCKSTEP_PACING_IDS = frozenset((0x0A0, 0x0B0, 0x0C0, 0x100))
+
+
+def _paces_lockstep(fault: FaultSpec) -> bool:
+    return not fault.frame_ids or bool(fault.frame_ids & LOCKSTEP_PACING_IDS)
+
+
+def check_fault_mode(options: NodeOptions, mode: str) -> None:
+    """Reject fault plans that lockstep cannot run (InputError, one line).
+
+    Lockstep has no clock: a node runs its next step when the frames it waits for have
+    arrived (``LOCKSTEP_PACING_IDS``). A frame that is never delivered therefore stalls
+    the loop instead of becoming a COM timeout, and an extra frame on a pacing
+    identifier (babble) would start a cycle early. So ``drop`` on a pacing frame (or on
+    all frames) and ``babble`` with a pacing ``id`` are refused in lockstep; run them
+    with ``--mode realtime``, where the ECU task runs every 1 ms and its timeouts handle
+    the loss, or in the simulated-time loop `emb-hil faults loop`. Faults that keep
+    every frame (flip, counter, stuck, delay) and loss of ECU_Status are accepted in
+    lockstep and stay bit-reproducible (same SPEC and seed, same frames).
+    """
+    plan = options.fault_plan
+    if plan is None or mode != "lockstep":
+        return
+    for fault in plan.faults:
+        if fault.kind == "drop" and _paces_lockstep(fault):
+            raise InputError(
+                f"--fault {fault.describe()!r} with --mode lockstep: lockstep is paced by "
+                "frames, a dropped frame stalls the loop instead of timing out; use --mode "
+                "realtime (or `emb-hil faults loop`)")
+        if fault.kind == "babble" and int(fault.param("id")) in LOCKSTEP_PACING_IDS:  # type: ignore[call-overload]
+            raise InputError(
+                f"--fault {fault.describe()!r} with --mode lockstep: babble on a frame that "
+                "paces the lockstep loop would start cycles early; use --mode realtime or "
+                "another id=")
+
+
+def wrap_node_bus(bus, options: NodeOptions, role: str):  # noqa: ANN001, ANN201 - can.BusABC
+    """``bus`` itself without faults, else a FaultInjectingBus with the role's salt.
+
+    The wrapper's clock is ``time.perf_counter`` (the runs' common clock), so fault
+    event times compare with the run's t0.
+    """
+    plan = options.fault_plan
+    if plan is None:
+        return bus
+    import time
+
+    from hil.faults import FaultInjectingBus
+
+    return FaultInjectingBus(bus, plan, salt=ROLE_SALT.get(role, 0), clock=time.perf_counter)
+
+
+def _frame_period_cycles(arbitration_id: int) -> int:
+    return 1 if arbitration_id in (0x0A0, 0x0B0) else 10
+
+
+def fault_report(bus, t0_s: float | None) -> dict | None:  # noqa: ANN001
+    """What a node's fault wrapper did: per fault its stats (hil.faults), the first and
+    last affected frame (index among the fault's matching frames, identifier, time after
+    ``t0_s`` in ms) and, for a fault on one 1 ms / 10 ms frame, the cycle of its first
+    affected frame (k-th ClampForce / VoltageCmd = cycle k, k-th 10 ms frame = 10 k).
+    None when ``bus`` injects nothing."""
+    stats_fn = getattr(bus, "fault_stats", None)
+    if not callable(stats_fn):
+        return None
+    plan: FaultPlan = bus.plan
+    order = [i for i, f in enumerate(plan.faults) if f.direction == "tx"]
+    order += [i for i, f in enumerate(plan.faults) if f.direction == "rx"]
+    events = bus.events
+    faults = []
+    for index, st in zip(order, stats_fn()):
+        entry = dict(st)
+        mine = [e for e in events if e.fault_index == index]
+        actions: dict[str, int] = {}
+        for e in mine:
+            actions[e.action] = actions.get(e.action, 0) + 1
+        entry["actions"] = actions
+        for key, ev in (("first", mine[0] if mine else None), ("last", mine[-1] if mine else None)):
+            if ev is None:
+                entry[key] = None
+                continue
+            spec = plan.faults[index]
+            entry[key] = {
+                "frame_index": ev.frame_index,
+                "arbitration_id": f"0x{ev.arbitration_id:03X}",
+                "t_ms": None if t0_s is None else round((ev.time_s - t0_s) * 1e3, 3),
+                "cycle": (ev.frame_index * _frame_period_cycles(ev.arbitration_id)
+                          if len(spec.frame_ids) == 1 else None),
+            }
+        faults.append(entry)
+    return {
+        "plan": plan.describe(),
+        "seed": plan.seed,
+        "faults": faults,
+        "events": bus.tx_engine.event_count + bus.rx_engine.event_count,
+    }
 
 
 def make_plant(options: NodeOptions):  # noqa: ANN201 - see hil.nodes.corner

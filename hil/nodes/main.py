@@ -3,11 +3,14 @@
 A thin wrapper around :class:`hil.nodes.base.NodeRunner` and the node factories of
 :mod:`hil.nodes.factory`:
 
-1. build the node (plant warm-up included), open the bus (``--bus`` flags);
+1. build the node (plant warm-up included), open the bus (``--bus`` flags); with
+   ``--fault SPEC`` the bus is wrapped in a fault injector with the role's seeded
+   stream (:func:`hil.nodes.factory.wrap_node_bus`);
 2. write ``--ready-file`` (if given), wait for ``--go-file`` (if given, bounded);
 3. run the mode's loop until SIGTERM/SIGINT, ``--max-wall`` or, with
    ``--exit-when-finished``, the node's own end;
-4. always: write ``--stats`` JSON (frame counts, node stats, timing), close the bus.
+4. always: write ``--stats`` JSON (frame counts, node stats, timing, the injected
+   faults under ``faults``), close the bus.
 
 Exit codes: 0 stopped or finished; 2 bad input; 3 bus lost; 4 no go signal.
 """
@@ -28,7 +31,14 @@ from firmware_model.errors import InputError
 from hil.bus import add_bus_arguments, close_bus, id_filters, open_bus, spec_from_args
 from hil.clock import request_fifo_priority
 from hil.nodes.base import MODES, BusLost, NodeRunner
-from hil.nodes.factory import NODE_FACTORIES, NodeOptions, add_node_arguments, options_from_args
+from hil.nodes.factory import (
+    NODE_FACTORIES,
+    NodeOptions,
+    add_node_arguments,
+    check_fault_mode,
+    options_from_args,
+    wrap_node_bus,
+)
 
 EXIT_BUS_LOST = 3
 EXIT_NO_GO = 4
@@ -65,9 +75,10 @@ def _wait_go(go_file: Path, stop: threading.Event, timeout_s: float) -> float | 
 def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
              stop: threading.Event) -> int:
     """Build, connect, run and report one node; returns the exit code."""
+    check_fault_mode(options, args.mode)  # InputError before anything starts
     node = NODE_FACTORIES[role](options)
     spec = spec_from_args(args)
-    bus = open_bus(spec, can_filters=id_filters(node.rx_ids))
+    bus = wrap_node_bus(open_bus(spec, can_filters=id_filters(node.rx_ids)), options, role)
     runner = NodeRunner(
         node,
         bus,
