@@ -22,6 +22,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: The range of a C ``int32_t``.
+INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
+
 
 def saturate(value: int, lo: int, hi: int) -> int:
     """``value`` clamped to ``[lo, hi]`` (integers in, integer out)."""

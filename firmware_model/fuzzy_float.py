@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from firmware_model.fixedpoint import saturate
 from firmware_model.fuzzy_design import SET_NAMES, FuzzyDesign, Triangle
 from firmware_model.scaling import FORCE_ERROR_LSB_N, VOLTAGE
 
@@ -99,4 +100,4 @@ class FloatFuzzyController:
         away from zero) and saturated to its valid range, like any command on the bus.
         """
         raw = VOLTAGE.physical_to_raw(self.voltage_v(force_error_raw * FORCE_ERROR_LSB_N))
-        return max(VOLTAGE.valid_min, min(VOLTAGE.valid_max, raw))
+        return saturate(raw, VOLTAGE.valid_min, VOLTAGE.valid_max)

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from firmware_model.errors import InputError
+from firmware_model.fixedpoint import INT32_MAX, INT32_MIN
 from firmware_model.fuzzy_design import FuzzyDesign
 from firmware_model.fuzzy_float import FloatFuzzyController
 from firmware_model.scaling import VOLTAGE
@@ -52,7 +53,6 @@ TABLE_FORMAT = "emb-hil-fuzzy-table"
 TABLE_VERSION = 1
 TABLES_DIR = Path(__file__).with_name("tables")
 DEFAULT_TABLE_PATH = TABLES_DIR / "fuzzy_table.json"
-INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from typing import Protocol
 import numpy as np
 
 from firmware_model.errors import InputError
+from firmware_model.fixedpoint import INT32_MAX, INT32_MIN, saturate
 from firmware_model.fuzzy_design import load_design
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.fuzzy_float import FloatFuzzyController
@@ -43,7 +44,6 @@ from plant.sensors import SensorReadings
 
 DEFAULT_RATE_HZ = 1000
 VCU_PERIOD_S = 0.010
-INT32_MIN, INT32_MAX = -(1 << 31), (1 << 31) - 1
 
 
 @dataclass(frozen=True)
@@ -82,8 +82,7 @@ class ForceErrorCycle:
         self.controller = controller
 
     def cycle(self, inputs: CycleInputs) -> int:
-        error = inputs.request_raw - inputs.measured_force_raw
-        error = INT32_MIN if error < INT32_MIN else INT32_MAX if error > INT32_MAX else error
+        error = saturate(inputs.request_raw - inputs.measured_force_raw, INT32_MIN, INT32_MAX)
         return self.controller.step(error)
 
 
@@ -119,8 +118,8 @@ def cycle_time_s(k: int, rate_hz: int = DEFAULT_RATE_HZ) -> float:
 
 def measured_force_raw(clamp_force_n: float) -> int:
     """CORNER_ClampForce raw of a force: 1 N, half away from zero, valid range 0..50 000."""
-    raw = CLAMP_FORCE.physical_to_raw(clamp_force_n)
-    return max(CLAMP_FORCE.valid_min, min(CLAMP_FORCE.valid_max, raw))
+    return saturate(CLAMP_FORCE.physical_to_raw(clamp_force_n), CLAMP_FORCE.valid_min,
+                    CLAMP_FORCE.valid_max)
 
 
 def vcu_every_cycles(rate_hz: int) -> int:
@@ -176,7 +175,7 @@ def run_closed_loop(
     n = int(round(scenario.duration_s * rate_hz))
     corner = corner if corner is not None else BrakeCorner()
     corner.reset()
-    t_s = np.arange(n + 1) * (1.0 / rate_hz)
+    t_s = np.arange(n + 1) * period_s
     command = np.empty(n + 1)
     request = np.empty(n, dtype=np.int64)
     measured = np.empty(n + 1, dtype=np.int64)
@@ -190,7 +189,8 @@ def run_closed_loop(
     for k in range(n + 1):
         s = corner.sensors()
         command[k] = scenario.request_n(cycle_time_s(k, rate_hz))
-        measured[k] = measured_force_raw(s.clamp_force_n)
+        measured_raw = measured_force_raw(s.clamp_force_n)
+        measured[k] = measured_raw
         force[k] = s.clamp_force_n
         spindle[k] = s.spindle_position_m
         speed[k] = s.motor_speed_rad_s
@@ -201,7 +201,7 @@ def run_closed_loop(
         if updated:
             request_raw = CLAMP_FORCE.physical_to_raw(command[k])
         request[k] = request_raw
-        v_raw = controller.cycle(CycleInputs(k, request_raw, updated, int(measured[k]), s))
+        v_raw = controller.cycle(CycleInputs(k, request_raw, updated, measured_raw, s))
         if type(v_raw) is not int or not VOLTAGE.raw_min <= v_raw <= VOLTAGE.raw_max:
             raise TypeError(f"cycle {k}: the controller returned {v_raw!r}, not an int16 voltage raw")
         voltage[k] = v_raw
