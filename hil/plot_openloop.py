@@ -38,9 +38,7 @@ def plot_openloop(result: OpenLoopResult, path: str | Path, params_label: str = 
         ax_z.axhline(gap_m * 1e3, color="0.4", ls=":", lw=1.0,
                      label=f"pad gap BG = {gap_m * 1e3:.3f} mm")
     ax_z.axhline(0.0, color="0.7", lw=0.8)
-    ends = [sum(d for d, _ in result.profile.segments[:k + 1])
-            for k in range(len(result.profile.segments))]
-    for t_end, z_end in zip(ends, s["spindle_at_segment_ends_m"]):
+    for t_end, z_end in zip(result.profile.segment_ends_s, s["spindle_at_segment_ends_m"]):
         ax_z.plot([t_end], [z_end * 1e3], "o", color="tab:green", ms=4)
         ax_z.annotate(f"{z_end * 1e3:.3f} mm", (t_end, z_end * 1e3), xytext=(-6, 8),
                       textcoords="offset points", ha="right", fontsize=8)

@@ -131,7 +131,7 @@ def _operating_points(params: PlantParams) -> dict[str, np.ndarray]:
     direction with a small margin so that finite differences stay in one regime."""
     r_s, r_p, r_n = params.sun_radius_m, params.planet_radius_m, params.carrier_radius_m
     r_r = r_n + r_p
-    lead = params.screw_lead_m / (2 * math.pi)
+    lead = params.lead_m_per_rad
     n_ratio = params.gear_ratio
     points: dict[str, np.ndarray] = {}
     points["stick"] = np.zeros(N_STATES)   # at rest, clearances centred: every friction sticks

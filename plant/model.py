@@ -87,8 +87,6 @@ into ``out`` so that the integrator allocates nothing per step.
 
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
 
@@ -119,7 +117,7 @@ STATE_NAMES = ("i_a", "th_s_rad", "w_s_rad_s", "th_p_rad", "w_p_rad_s", "th_c_ra
 def pack_params(params: P.PlantParams) -> np.ndarray:
     """The float64 vector the compiled model reads: the fields, then derived constants."""
     derived = np.empty(N_PACKED - P.N_PARAMS)
-    derived[D_LEAD - P.N_PARAMS] = params.screw_lead_m / (2.0 * math.pi)
+    derived[D_LEAD - P.N_PARAMS] = params.lead_m_per_rad
     derived[D_R_RING - P.N_PARAMS] = params.carrier_radius_m + params.planet_radius_m
     derived[D_INV_TAU - P.N_PARAMS] = 1.0 / params.stick_relaxation_s
     derived[D_INV_L - P.N_PARAMS] = 1.0 / params.inductance_h

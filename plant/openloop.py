@@ -34,6 +34,11 @@ class VoltageProfile:
     def duration_s(self) -> float:
         return float(sum(d for d, _ in self.segments))
 
+    @property
+    def segment_ends_s(self) -> list[float]:
+        """End time of each segment, s."""
+        return np.cumsum([d for d, _ in self.segments]).tolist()
+
     def voltage_v(self, t_s: float) -> float:
         """The voltage applied at ``t_s`` (segments are [start, end); last one closed)."""
         start = 0.0
@@ -80,8 +85,7 @@ class OpenLoopResult:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
     def _segment_end_values(self, y: np.ndarray) -> list[float]:
-        ends = np.cumsum([d for d, _ in self.profile.segments])
-        return [float(np.interp(t, self.t_s, y)) for t in ends]
+        return [float(np.interp(t, self.t_s, y)) for t in self.profile.segment_ends_s]
 
     def summary(self) -> dict:
         """The figures the CLI writes as JSON (SI units)."""
@@ -137,7 +141,7 @@ def run_profile(params: PlantParams, profile: VoltageProfile,
     dt = default_step_s(params) if dt_s is None else float(dt_s)
     p = pack_params(params)
     plan = [(split_duration(d, dt), v) for d, v in profile.segments]
-    n_rows = 1 + sum(n + (1 if last > 0 else 0) for (n, last), _ in plan)
+    n_rows = 1 + sum(n + int(last > 0) for (n, last), _ in plan)
     states = np.zeros((n_rows, N_STATES))
     states.fill(0.0)   # touch the pages now, so that the timed loop does not page-fault
     t_s = np.empty(n_rows)
@@ -159,10 +163,11 @@ def run_profile(params: PlantParams, profile: VoltageProfile,
             states[row + n] = x
         wall += time.perf_counter() - start
         t_s[row:row + n] = t0 + dt * np.arange(1, n + 1)
-        volts[row:row + n + (1 if last > 0 else 0)] = v
         if last > 0:
             t_s[row + n] = t0 + n * dt + last
-        row += n + (1 if last > 0 else 0)
+        rows = n + int(last > 0)   # whole steps, plus the remainder step
+        volts[row:row + rows] = v
+        row += rows
         t0 = t_s[row - 1]
     if not np.all(np.isfinite(states)):
         raise FloatingPointError(f"open loop '{profile.name}': state diverged (dt_s = {dt})")

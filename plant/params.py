@@ -104,9 +104,9 @@ class PlantParams:
         return 1.0 + (self.carrier_radius_m + self.planet_radius_m) / self.sun_radius_m
 
     @property
-    def spindle_per_motor_rad_m(self) -> float:
-        """Spindle travel per motor radian with all clearances taken up (m/rad)."""
-        return self.screw_lead_m / (2.0 * math.pi) / self.gear_ratio
+    def lead_m_per_rad(self) -> float:
+        """Roller-screw lead per nut radian p / 2pi (m/rad)."""
+        return self.screw_lead_m / (2.0 * math.pi)
 
     def as_array(self) -> np.ndarray:
         """Values in field order as a float64 vector (read by the compiled model)."""

@@ -20,6 +20,16 @@ from plant.model import N_STATES, clamp_force_n, pack_params, rest_state, rhs
 from plant.params import PlantParams
 
 
+# Size of each state (plant.model layout): current 1 A, angles 1 rad, speeds 100 rad/s,
+# z_s 1e-3 m, z_b 1e-4 m, linear speeds 1e-2 m/s.
+_STATE_SCALE = np.array([1, 1, 100, 1, 100, 1, 100, 1, 100, 1e-3, 1e-2, 1e-4, 1e-2])
+
+
+def default_atol(rtol: float) -> np.ndarray:
+    """Per-state absolute tolerances: each state's size times ``rtol`` x 1e-3."""
+    return rtol * 1e-3 * _STATE_SCALE
+
+
 @dataclass(frozen=True)
 class IvpResult:
     """Dense trajectory of a reference run."""
@@ -39,14 +49,12 @@ def simulate_ivp(params: PlantParams, segments: list[tuple[float, float]],
                  atol: float | None = None, max_step_s: float = np.inf) -> IvpResult:
     """Integrate ``segments`` ((duration_s, voltage_v), ...) from rest with solve_ivp.
 
-    ``atol`` defaults to per-state absolute tolerances scaled to each state's size
-    (1 A, 1 rad, 1 rad/s, 1e-3 m, 1e-2 m/s) times ``rtol`` x 1e-3.
+    ``atol`` defaults to ``default_atol(rtol)`` (per-state, scaled to each state's size).
     """
     p = pack_params(params)
     gap = params.pad_gap_m
     if atol is None:
-        scale = np.array([1, 1, 100, 1, 100, 1, 100, 1, 100, 1e-3, 1e-2, 1e-4, 1e-2])
-        atol_arr = rtol * 1e-3 * scale
+        atol_arr = default_atol(rtol)
     else:
         atol_arr = np.full(N_STATES, atol)
     counter = [0]

@@ -21,7 +21,7 @@ def held_clamp_state(params: PlantParams, clamp_force_n: float) -> np.ndarray:
     """
     if not (math.isfinite(clamp_force_n) and clamp_force_n >= 0.0):
         raise ValueError(f"clamp_force_n must be finite and >= 0, got {clamp_force_n!r}")
-    lead = params.screw_lead_m / (2.0 * math.pi)
+    lead = params.lead_m_per_rad
     f = clamp_force_n
     x = rest_state()
     z_s = params.pad_gap_m + f / params.pad_n_per_m

@@ -33,7 +33,7 @@ from plant.corner import BrakeCorner
 from plant.model import N_STATES, clamp_force_n, pack_params, rest_state, rhs
 from plant.openloop import PROFILES
 from plant.params import PlantParams, load_params
-from plant.reference_ivp import simulate_ivp
+from plant.reference_ivp import default_atol, simulate_ivp
 
 NAME = "plant"
 HELP = "plant real-time factor (1 ms advances) and speed-up over solve_ivp at equal accuracy"
@@ -68,8 +68,7 @@ def _ivp_per_period(params: PlantParams, voltages: list[float],
     p = pack_params(params)
     out = np.empty(N_STATES)
     x = rest_state()
-    scale = np.array([1, 1, 100, 1, 100, 1, 100, 1, 100, 1e-3, 1e-2, 1e-4, 1e-2])
-    atol = rtol * 1e-3 * scale
+    atol = default_atol(rtol)
     forces = np.empty(len(voltages))
     start, cpu0 = time.perf_counter(), time.thread_time()
     for k, v in enumerate(voltages):
@@ -97,8 +96,6 @@ def measure(params: PlantParams, repeats: int = 5, ref_rtol: float = 1e-8,
         walls.append(wall)
         cpus.append(cpu)
         log(f"  RK4 repeat {r + 1}/{repeats}: {wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU")
-    wall_rk4 = statistics.median(walls)
-    cpu_rk4 = statistics.median(cpus)
     log(f"  reference: LSODA rtol={ref_rtol:g} ...")
     ref = simulate_ivp(params, list(profile.segments), t_eval_dt_s=PERIOD_S, method="LSODA",
                        rtol=ref_rtol)
