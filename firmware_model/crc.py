@@ -66,10 +66,7 @@ def crc8_sae_j1850(data: Iterable[int], start_value: int = 0xFF, first_call: boo
 def crc8_h2f(data: Iterable[int], start_value: int = 0xFF, first_call: bool = True) -> int:
     """AUTOSAR Crc_CalculateCRC8H2F: CRC-8H2F (poly 0x2F, init 0xFF, xorout 0xFF)."""
     reg = _INIT if first_call else (start_value ^ _XOR_OUT) & 0xFF
-    table = _TABLE_H2F
-    for byte in data:
-        reg = table[reg ^ byte]
-    return reg ^ _XOR_OUT
+    return crc_register(_TABLE_H2F, data, reg) ^ _XOR_OUT
 
 
 def crc8_h2f_linear(data: Iterable[int]) -> int:

@@ -48,7 +48,7 @@ import itertools
 from dataclasses import dataclass
 from enum import IntEnum
 
-from firmware_model.crc import _TABLE_H2F, crc8_h2f_linear
+from firmware_model.crc import _TABLE_H2F, crc8_h2f_linear, crc_register
 
 COUNTER_MAX = 15
 DATA_ID_LIST_LEN = 16
@@ -100,12 +100,8 @@ class E2EP02Config:
 
 def p02_crc(data: bytes | bytearray, data_id_list: tuple[int, ...]) -> int:
     """Profile 2 CRC of a frame: CRC-8H2F over data[1:], then DataIDList[counter]."""
-    table = _TABLE_H2F
-    reg = 0xFF
-    for i in range(1, len(data)):
-        reg = table[reg ^ data[i]]
-    reg = table[reg ^ data_id_list[data[1] & 0x0F]]
-    return reg ^ 0xFF
+    reg = crc_register(_TABLE_H2F, data[1:], 0xFF)
+    return _TABLE_H2F[reg ^ data_id_list[data[1] & 0x0F]] ^ 0xFF
 
 
 class P02Protector:

@@ -58,14 +58,6 @@ REQUEST_EVERY = 10
 BELIEF_TOLERANCE_N = 500  # a held value differs by a few N; a wrong one by kN
 _channels = itertools.count()
 
-#: which node sends which frame (the wrapper of the sender applies tx faults)
-SENDER = {
-    ECU_VOLTAGE_CMD: "ecu",
-    ECU_STATUS: "ecu",
-    CORNER_CLAMP_FORCE: "corner",
-    CORNER_MOTOR_STATE: "corner",
-    VCU_BRAKE_REQUEST: "vcu",
-}
 NODE_SALT = {"corner": 1, "ecu": 2, "vcu": 3}
 
 
@@ -248,6 +240,15 @@ def _first(mask: np.ndarray, start: int) -> int | None:
     return int(idx[0]) if idx.size else None
 
 
+def _first_after(mask: np.ndarray, k0: int, offset: int | None) -> int | None:
+    """Cycles from ``k0`` to the first True at or after ``k0 + offset`` (None if none
+    or if ``offset`` is None)."""
+    if offset is None:
+        return None
+    idx = _first(mask, k0 + offset)
+    return None if idx is None else idx + offset
+
+
 def measure_reaction(
     spec: str,
     frame: str,
@@ -265,25 +266,18 @@ def measure_reaction(
         reported = next(
             (k - k0 for k, s in trace.status_frames if k >= k0 and s["Status_FltDriverWatchdog"] == 1), None
         )
-        recovered = None
-        if reaction is not None:
-            recovered = _first(trace.corner_driver_status == int(DriverStatus.ACTIVE), k0 + reaction)
-            recovered = None if recovered is None else recovered + reaction
+        recovered = _first_after(trace.corner_driver_status == int(DriverStatus.ACTIVE), k0, reaction)
         e2e = int(trace.corner_rx_e2e_error[k0:].sum())
     else:
         detect = _first(~trace.ecu_rx_valid[frame], k0) if frame in trace.ecu_rx_valid else None
         safe = (trace.ecu_state == fault) & (trace.ecu_voltage_raw == 0) & (trace.ecu_drive_enable == 0)
         reaction = _first(safe, k0)
         reported = next((k - k0 for k, s in trace.status_frames if k >= k0 and s["Status_EcuState"] == fault), None)
-        recovered = None
-        if reaction is not None:
-            recovered = _first(trace.ecu_state == EcuState.ACTIVE.value, k0 + reaction)
-            recovered = None if recovered is None else recovered + reaction
+        recovered = _first_after(trace.ecu_state == EcuState.ACTIVE.value, k0, reaction)
         e2e = int(trace.ecu_rx_e2e_error[frame][k0:].sum()) if frame in trace.ecu_rx_e2e_error else 0
     degraded = _first(trace.ecu_state == EcuState.DEGRADED.value, k0)
     if frame == VCU_BRAKE_REQUEST and degraded is not None:
-        recovered = _first(trace.ecu_state == EcuState.ACTIVE.value, k0 + degraded)
-        recovered = None if recovered is None else recovered + degraded
+        recovered = _first_after(trace.ecu_state == EcuState.ACTIVE.value, k0, degraded)
     affected = sum(int(s["affected"]) for s in trace.fault_stats)  # type: ignore[call-overload]
     dev = 0.0
     if nominal is not None:

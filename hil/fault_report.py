@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from firmware_model.com import TASK_PERIOD_MS
 from firmware_model.com_contract import load_contract
 from firmware_model.errors import InputError
 from hil.fault_loop import FaultLoop, LoopTrace, Reaction, measure_reaction
@@ -19,7 +20,6 @@ from hil.fault_spec import FaultPlan, parse_fault_spec
 
 INJECT_CYCLE = 400
 RUN_CYCLES = 700
-TASK_PERIOD_MS = 1
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ def target_frame(plan: FaultPlan) -> tuple[str, int]:
     frame that triggers it.
     """
     fault = plan.faults[0]
-    by_id = {layout.frame_id: layout for layout in load_contract().frames}
+    by_id = load_contract().by_id()
     ids = set(fault.frame_ids)
     if fault.kind == "babble" and int(fault.param("id")) in by_id:  # type: ignore[call-overload]
         ids = {int(fault.param("id"))}  # type: ignore[call-overload]

@@ -46,7 +46,7 @@ naming the offending part of the SPEC.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 from firmware_model.errors import InputError
@@ -187,18 +187,30 @@ def _float(value: str, key: str, spec: str, lo: float, hi: float | None = None) 
     return number
 
 
-def _kind_value(kind: str, key: str, value: str, spec: str) -> object:
+#: numeric kind keys -> (converter, lowest, highest accepted value)
+_NUMBER_KEYS: Mapping[str, tuple[Callable[..., object], float, float]] = {
+    "p": (_float, 0.0, 1.0),
+    "ms": (_float, 0.0, 60_000.0),
+    "jitter": (_float, 0.0, 60_000.0),
+    "s": (_float, 0.0, 3_600.0),
+    "burst": (_int, 1, 1_000_000),
+    "bits": (_int, 1, 64),
+    "by": (_int, 1, 15),
+    "n": (_int, 1, 1_000),
+    "dlc": (_int, 0, 8),
+    "max": (_int, 1, 10_000_000),
+    "byte": (_int, 2, 7),
+    "len": (_int, 1, 4),
+    "value": (_int, 0, 2**32 - 1),
+}
+
+
+def _kind_value(key: str, value: str, spec: str) -> object:
     """Convert and range-check one kind-specific parameter."""
-    if key == "p":
-        return _float(value, key, spec, 0.0, 1.0)
-    if key in ("ms", "jitter"):
-        return _float(value, key, spec, 0.0, 60_000.0)
-    if key == "s":
-        return _float(value, key, spec, 0.0, 3_600.0)
-    if key == "burst":
-        return _int(value, key, spec, 1, 1_000_000)
-    if key == "bits":
-        return _int(value, key, spec, 1, 64)
+    number = _NUMBER_KEYS.get(key)
+    if number is not None:
+        convert, lo, hi = number
+        return convert(value, key, spec, lo, hi)
     if key == "pos":
         positions = tuple(_int(b, key, spec, 0, 63) for b in value.split("+"))
         if len(set(positions)) != len(positions):
@@ -209,33 +221,19 @@ def _kind_value(kind: str, key: str, value: str, spec: str) -> object:
         if mode not in COUNTER_MODES:
             raise _err(spec, f"mode={value!r} unknown (known: {', '.join(COUNTER_MODES)})")
         return mode
-    if key == "by":
-        return _int(value, key, spec, 1, 15)
     if key == "id":
         return parse_frame_id(value, spec)
-    if key == "n":
-        return _int(value, key, spec, 1, 1_000)
-    if key == "dlc":
-        return _int(value, key, spec, 0, 8)
-    if key == "max":
-        return _int(value, key, spec, 1, 10_000_000)
-    if key == "byte":
-        return _int(value, key, spec, 2, 7)
-    if key == "len":
-        return _int(value, key, spec, 1, 4)
-    if key == "value":
-        return _int(value, key, spec, 0, 2**32 - 1)
     raise AssertionError(f"unhandled key {key}")  # pragma: no cover
 
 
 def _check_consistency(fault: FaultSpec, spec: str) -> None:
     params = dict(fault.params)
     if fault.kind == "stuck":
-        byte = int(params.get("byte", 2))  # type: ignore[arg-type]
-        length = int(params.get("len", 2))  # type: ignore[arg-type]
+        byte = int(fault.param("byte"))  # type: ignore[call-overload]
+        length = int(fault.param("len"))  # type: ignore[call-overload]
         if byte + length > 8:
             raise _err(spec, f"stuck field bytes {byte}..{byte + length - 1} beyond byte 7")
-        value = params.get("value")
+        value = fault.param("value")
         if value is not None and int(value) >= 1 << (8 * length):  # type: ignore[arg-type]
             raise _err(spec, f"value={value} does not fit in {length} byte(s)")
     if fault.kind == "flip" and "pos" in params and "bits" in params:
@@ -273,7 +271,7 @@ def parse_fault(item: str, spec: str) -> FaultSpec:
                 if direction not in DIRECTIONS:
                     raise _err(spec, f"dir={value!r} unknown (known: tx, rx)")
             elif key in KIND_KEYS[kind]:
-                params[key] = _kind_value(kind, key, value, spec)
+                params[key] = _kind_value(key, value, spec)
             else:
                 known = ", ".join(list(COMMON_KEYS) + list(KIND_KEYS[kind]))
                 raise _err(spec, f"{kind} has no parameter {key!r} (known: {known})")

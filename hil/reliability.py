@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from firmware_model import com
 from firmware_model.com_contract import CONTRACT_FRAMES, Contract, load_contract
 from firmware_model.e2e import USABLE_STATUSES, E2EP02Config, E2EStatus, P02Checker, P02Protector
 
@@ -56,8 +57,7 @@ REALISTIC_RAW: dict[str, dict[str, tuple[int, int]]] = {
 
 
 def e2e_config(contract: Contract, frame: str) -> E2EP02Config:
-    layout = contract.frame(frame)
-    return E2EP02Config(layout.data_id_list, layout.dlc)
+    return com.e2e_config(contract.frame(frame))
 
 
 def realistic_frames(contract: Contract, frame: str, count: int = 17) -> list[bytes]:

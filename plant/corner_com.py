@@ -29,7 +29,7 @@ range (the sensor's measuring range), so the corner never sends an out-of-range 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Protocol
 
 from firmware_model.com import Com
@@ -42,6 +42,7 @@ from firmware_model.com_contract import (
     load_contract,
 )
 from firmware_model.errors import InputError
+from firmware_model.fixedpoint import saturate
 from firmware_model.frames import CanFrame
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE, RawScaling
 
@@ -66,15 +67,14 @@ class CornerComConfig:
     motor_state_period_cycles: int = 10
 
     def __post_init__(self) -> None:
-        for name in ("watchdog_cycles", "recovery_frames", "motor_state_period_cycles"):
-            value = getattr(self, name)
+        for f in fields(self):
+            value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InputError(f"CornerComConfig.{name}: positive integer expected, got {value!r}")
+                raise InputError(f"CornerComConfig.{f.name}: positive integer expected, got {value!r}")
 
 
 def _to_valid_raw(scaling: RawScaling, value: float) -> int:
-    raw = scaling.physical_to_raw(value)
-    return max(scaling.valid_min, min(scaling.valid_max, raw))
+    return saturate(scaling.physical_to_raw(value), scaling.valid_min, scaling.valid_max)
 
 
 class CornerCom:
