@@ -22,6 +22,7 @@ Error frames cannot be sent and are skipped (counted).
 
 from __future__ import annotations
 
+import copy
 import statistics
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -188,18 +189,9 @@ def _pace_messagesync(
     items = list(schedule)
     stamped = []
     for _loop, due in items:
-        msg = due.message
-        stamped.append(
-            can.Message(
-                timestamp=due.due_rel_s,
-                arbitration_id=msg.arbitration_id,
-                is_extended_id=msg.is_extended_id,
-                is_remote_frame=msg.is_remote_frame,
-                is_fd=msg.is_fd,
-                dlc=msg.dlc,
-                data=msg.data,
-            )
-        )
+        msg = copy.copy(due.message)  # one message per loop: each gets its own timestamp
+        msg.timestamp = due.due_rel_s
+        stamped.append(msg)
     t_start: float | None = None
     for (loop, due), msg in zip(items, can.MessageSync(stamped, timestamps=True), strict=True):
         t_call = now()

@@ -322,11 +322,6 @@ class _Aligner:
         return outs, fed, len(carry)
 
 
-def load_controller(tables_path: str | Path | None) -> FixedFuzzyController:
-    """The fixed-point controller of the firmware under test (shipped table if None)."""
-    return FixedFuzzyController.load(tables_path)
-
-
 def replay_into_ecu(
     log: CanLog,
     *,
@@ -339,14 +334,15 @@ def replay_into_ecu(
 ) -> ReplayReport:
     """Feed ``log``'s ECU inputs into a fresh ECU and compare its outputs.
 
-    ``controller``: any raw controller (``step(int) -> int``); default
-    :func:`load_controller` of ``tables_path``. ``progress(cycle, cycles)`` is
-    called after every cycle (sequence and time rules). Returns the comparison.
+    ``controller``: any raw controller (``step(int) -> int``); default the
+    fixed-point controller of ``tables_path`` (the shipped table if None).
+    ``progress(cycle, cycles)`` is called after every cycle (sequence and time
+    rules). Returns the comparison.
     """
     contract = load_contract(dbc_path)
     contract.require()
     if controller is None:
-        controller = load_controller(tables_path)
+        controller = FixedFuzzyController.load(tables_path)
     frames, skipped = classify(log, contract, ECU_INPUTS, ECU_OUTPUTS)
     voltage = contract.frame(ECU_VOLTAGE_CMD)
     out_layouts = [contract.frame(n) for n in ECU_OUTPUTS]

@@ -1,12 +1,14 @@
 """Re-simulating the brake corner from a log: logged voltage in, sensor frames compared.
 
-:func:`replay_into_plant` runs a fresh :class:`plant.corner.BrakeCorner` behind
-:class:`plant.corner_com.CornerCom` exactly as the corner node does in lockstep
-(architecture.md, cycle semantics): it sends the sensor frames of cycle 0 from the
-rest state, then for every later cycle k it runs the corner COM on the logged
+:func:`replay_into_plant` runs the corner node itself (:class:`hil.nodes.corner.CornerNode`:
+a fresh :class:`plant.corner.BrakeCorner` behind :class:`plant.corner_com.CornerCom`)
+tick by tick (architecture.md, cycle semantics): tick 0 sends the sensor frames of
+cycle 0 from the rest state, every later tick k runs the corner COM on the logged
 ECU_VoltageCmd frames of the previous period (E2E, range, driver watchdog), holds
-the resulting voltage over that period and packs the sensor frames of cycle k. Its CORNER_ClampForce and CORNER_MotorState
-frames are compared with the logged ones, frame by frame in order.
+the resulting voltage over that period and packs the sensor frames of cycle k (with
+one voltage frame per period, as in lockstep, this is the lockstep node's cycle). Its
+CORNER_ClampForce and CORNER_MotorState frames are compared with the logged ones,
+frame by frame in order.
 
 Cycles: rule ``sequence`` (default) takes the corner's own CORNER_ClampForce frames
 (one per corner cycle) as the cycle marks: the voltage frames logged between the
@@ -64,6 +66,7 @@ from firmware_model.com_contract import (
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
 from hil.logread import CanLog
+from hil.nodes.corner import CornerNode
 from hil.replay_ecu import PERIOD_S, classify, logged_streams, split_cycles
 from hil.replay_report import ReplayReport, StreamFrame, compare_streams, signal_series
 from plant.corner import BrakeCorner
@@ -152,22 +155,20 @@ def replay_into_plant(
     unused = split.inputs[0] if lag == 0 else split.inputs[-1]
     skipped["not applied (before the first or after the last tick)"] = len(unused) + split.not_fed
 
-    corner = BrakeCorner(params)
-    com = CornerCom(contract=contract)
+    node = CornerNode(BrakeCorner(params), CornerCom(contract=contract), cycles=n_ticks,
+                      period_s=PERIOD_S)
     actual: dict[int, list[StreamFrame]] = {layout.frame_id: [] for layout in out_layouts}
 
-    def send(cycle: int) -> None:
-        for frame in com.transmit(corner.sensors()):
+    def record(cycle: int, sent: list[CanFrame]) -> None:
+        for frame in sent:
             actual[frame.arbitration_id].append(StreamFrame(frame.data, None, cycle))
 
-    send(0)  # tick 0 only sends (the corner node ignores what came before it)
+    record(0, node.tick([]))  # tick 0 only sends (the corner node ignores what came before it)
     fed = 0
     for k in range(1, n_ticks):
         rx = [CanFrame(f.arbitration_id, f.data) for f in split.inputs[k - lag]]
         fed += len(rx)
-        com.receive(rx)
-        corner.advance(com.voltage_v, PERIOD_S)
-        send(k)
+        record(k, node.tick(rx))
         if progress is not None:
             progress(k + 1, n_ticks)
 

@@ -27,6 +27,7 @@ from typing import Protocol
 
 import can
 
+from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
 from hil.bus import BUS_GONE_ERRORS
 from hil.clock import RealtimeClock
@@ -68,6 +69,15 @@ def to_message(frame: CanFrame) -> can.Message:
 
 def to_frame(msg: can.Message) -> CanFrame:
     return CanFrame(msg.arbitration_id, bytes(msg.data))
+
+
+def count_rx_checks(counter: Counter[str], rx: RxResult) -> None:
+    """Add one cycle's receive checks of a COM channel to ``counter`` (frames/cycles)."""
+    counter["e2e_errors"] += int(rx.e2e_error)
+    counter["range_errors"] += int(rx.range_error)
+    counter["length_errors"] += rx.length_errors
+    counter["timed_out_cycles"] += int(rx.timed_out)
+    counter["valid_frames"] += int(rx.valid)
 
 
 class NodeRunner:

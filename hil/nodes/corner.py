@@ -15,7 +15,9 @@ from __future__ import annotations
 
 from collections import Counter
 
+from firmware_model.com_contract import ECU_VOLTAGE_CMD
 from firmware_model.frames import CanFrame
+from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_VOLTAGE
 from plant.corner import BrakeCorner
 from plant.corner_com import CornerCom
@@ -34,6 +36,7 @@ class CornerNode:
         self.com = com
         self.cycles = cycles
         self.period_s = period_s
+        self.voltage_id = com.contract.frame(ECU_VOLTAGE_CMD).frame_id  # ID_VOLTAGE by default
         self.applied = 0  # voltage commands applied (= lockstep cycles completed)
         self.rx_checks: Counter[str] = Counter()  # the corner COM's checks of ECU_VoltageCmd
         self._ticks = 0
@@ -54,14 +57,8 @@ class CornerNode:
 
     def _apply(self, frames: list[CanFrame]) -> None:
         self.com.receive(frames)
-        rx = self.com.last_rx
-        if rx is not None:
-            c = self.rx_checks
-            c["e2e_errors"] += int(rx.e2e_error)
-            c["range_errors"] += int(rx.range_error)
-            c["length_errors"] += rx.length_errors
-            c["timed_out_cycles"] += int(rx.timed_out)
-            c["valid_frames"] += int(rx.valid)
+        if self.com.last_rx is not None:
+            count_rx_checks(self.rx_checks, self.com.last_rx)
         self.corner.advance(self.com.voltage_v, self.period_s)
         self.applied += 1
 
@@ -70,7 +67,7 @@ class CornerNode:
         return self.com.transmit(self.corner.sensors())
 
     def on_frame(self, frame: CanFrame) -> list[CanFrame]:
-        if frame.arbitration_id != ID_VOLTAGE or self.finished:
+        if frame.arbitration_id != self.voltage_id or self.finished:
             return []
         self._apply([frame])
         if self.finished:
@@ -82,7 +79,7 @@ class CornerNode:
         if self._ticks > self.cycles:
             return []
         if self._ticks > 0:
-            self._apply([f for f in rx if f.arbitration_id == ID_VOLTAGE])
+            self._apply([f for f in rx if f.arbitration_id == self.voltage_id])
         self._ticks += 1
         if self._ticks > self.cycles:
             return []  # the last period's voltage is applied; nothing more to send

@@ -20,6 +20,7 @@ from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, 
 from firmware_model.ecu import EcuTask
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
+from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
 
 INPUT_EVERY = 10  # MotorState and BrakeRequest come every 10th cycle
@@ -71,12 +72,7 @@ class EcuNode:
         k = self.task.cycle
         out = self.task.step(frames)
         for name, res in self.task.rx.items():
-            c = self.errors.setdefault(name, Counter())
-            c["e2e_errors"] += int(res.e2e_error)
-            c["range_errors"] += int(res.range_error)
-            c["length_errors"] += res.length_errors
-            c["timed_out_cycles"] += int(res.timed_out)
-            c["valid_frames"] += int(res.valid)
+            count_rx_checks(self.errors.setdefault(name, Counter()), res)
         state = self.task.state.name
         if not self.state_history or self.state_history[-1]["state"] != state:
             self.state_history.append({"cycle": k, "state": state})

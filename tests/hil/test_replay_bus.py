@@ -118,6 +118,19 @@ def test_loop_is_bounded_by_count_and_by_duration(virtual_pair) -> None:
     assert 0 < capped.frames_sent <= 31  # 30 ms of 1 ms frames (+ the one at 0)
 
 
+def test_messagesync_pacer_sends_every_loop_unchanged_on_the_same_schedule(virtual_pair) -> None:
+    tx, rx = virtual_pair
+    frames = _frames(5, 2e-3)
+    result = play(frames, tx, loops=2, pacer="messagesync")
+    assert (result.frames_sent, result.loops, result.stopped_by) == (10, 2, "loop count")
+    period = loop_period_s(frames)
+    assert result.due_s == pytest.approx([j * period + f.time_s for j in range(2) for f in frames])
+    got = _drain(rx, 0.05)
+    assert [(m.arbitration_id, bytes(m.data), m.dlc) for m in got] == [
+        (f.arbitration_id, f.data, len(f.data)) for f in frames
+    ] * 2
+
+
 def test_percentile_is_nearest_rank() -> None:
     values = list(range(1, 101))
     assert (percentile(values, 50), percentile(values, 99), percentile(values, 100)) == (50, 99, 100)
