@@ -9,7 +9,8 @@
   since the previous tick (missing frames are the COM layer's timeouts).
 
 Per receive channel the node counts E2E errors, range errors, wrong lengths and
-timed-out cycles; it records the state machine's transitions.
+timed-out cycles, and keeps the last cycle that had a valid frame; it records the
+state machine's transitions (cycle, state).
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ class EcuNode:
             n: Counter() for n in (CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST)
         }
         self.state_history: list[dict] = []
+        self.last_valid_cycle: dict[str, int | None] = {n: None for n in self.errors}
         self.extra_frames = 0  # lockstep: frames beyond one per identifier in a cycle
 
     @classmethod
@@ -73,6 +75,8 @@ class EcuNode:
         out = self.task.step(frames)
         for name, res in self.task.rx.items():
             count_rx_checks(self.errors.setdefault(name, Counter()), res)
+            if res.valid:
+                self.last_valid_cycle[name] = k
         state = self.task.state.name
         if not self.state_history or self.state_history[-1]["state"] != state:
             self.state_history.append({"cycle": k, "state": state})
@@ -106,5 +110,6 @@ class EcuNode:
             "saturation_count": self.task.saturation_count,
             "rx_checks": {n: dict(c) for n, c in self.errors.items()},
             "state_history": self.state_history,
+            "last_valid_cycle": self.last_valid_cycle,
             "extra_frames": self.extra_frames,
         }

@@ -5,8 +5,10 @@ python-can-remote server on 127.0.0.1), waits until the brake is applied (the AS
 log, flushed per frame, holds 400 ms of frames), SIGKILLs one process and then
 checks, from the log the run recorded, what the survivors did, cycle by cycle:
 
-* plant killed -> the ECU's voltage frames after the last CORNER_ClampForce go to
-  0 V / DriveEnable 0 within the sensor timeout (3 ECU cycles) and ECU_Status says FAULT;
+* plant killed -> the ECU goes to FAULT exactly 3 of its cycles (the sensor timeout)
+  after its last valid CORNER_ClampForce (its own account in the run summary); on the
+  bus its voltage frames after the last logged force frame go to 0 V / DriveEnable 0
+  within those 3 cycles plus one of delivery skew, and ECU_Status says FAULT;
 * ECU killed -> the corner's MotorState reports the driver WATCHDOG (0 V) within its
   watchdog time (3 corner cycles) plus one MotorState period (10 ms);
 * bus server killed -> the run reports it, exits 1, the log stays readable.
@@ -129,11 +131,21 @@ def test_kill_plant_mid_brake_ecu_drives_zero_volt_within_sensor_timeout(tmp_pat
     after = [volt.unpack(f.data) for f in frames[last_force + 1 :] if f.arbitration_id == ID_VOLTAGE]
     assert len(after) >= EcuConfig().force_timeout_cycles + 1, "ECU stopped too early to observe"
     first_safe = next(i for i, v in enumerate(after) if v["VoltageCmd_DriveEnable"] == 0)
-    # after[0] is ECU cycle j, which still had the last force frame (cycle j); cycles
-    # j+1.. have none: FAULT at the latest in the 3rd of them, after[3]
-    assert first_safe <= EcuConfig().force_timeout_cycles
-    print(f"\nplant killed: first 0 V frame = ECU cycle +{first_safe} after the last force frame")
     assert all(v["VoltageCmd_MotorVoltage"] == 0 and v["VoltageCmd_DriveEnable"] == 0 for v in after[first_safe:])
+    # The reaction in the ECU's own cycles, exact: its last cycle with a valid
+    # CORNER_ClampForce is m; cycles m+1.. have none; FAULT (0 V) in cycle m+3.
+    timeout = EcuConfig().force_timeout_cycles
+    ecu = json.loads((tmp_path / "run.json").read_text())["nodes"]["ecu"]
+    last_valid = ecu["last_valid_cycle"]["CORNER_ClampForce"]
+    fault_at = ecu["state_history"][-1]
+    assert fault_at["state"] == "FAULT", ecu["state_history"][-5:]
+    assert fault_at["cycle"] - last_valid == timeout
+    # Seen on the bus: the recorder and the ECU get each frame from the relay one after
+    # the other, so the last force frame can sit in the log up to one ECU cycle before
+    # the ECU had it (seen on CI: after[4]); the ECU-side count above is the exact one.
+    assert first_safe <= timeout + 1
+    print(f"\nplant killed: FAULT in ECU cycle {fault_at['cycle']} = last valid force frame "
+          f"+{timeout}; first 0 V frame on the bus = +{first_safe} frames after the last force frame")
     states = [status.unpack(f.data)["Status_EcuState"] for f in frames[last_force + 1 :] if f.arbitration_id == ID_STATUS]
     assert EcuState.FAULT in states
 

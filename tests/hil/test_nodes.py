@@ -123,3 +123,17 @@ def test_unknown_scenario_is_input_error():
 
     with pytest.raises(InputError, match="scenario 'nope'"):
         NodeOptions("nope")
+
+
+def test_ecu_stats_keep_the_last_cycle_with_a_valid_frame_per_channel():
+    corner = NODE_FACTORIES["plant"](OPTS)
+    ecu = NODE_FACTORIES["ecu"](OPTS)
+    vcu = NODE_FACTORIES["vcu"](OPTS)
+    for f in corner.start() + vcu.start():
+        ecu.on_frame(f)  # cycle 0: all three valid
+    ecu.tick([])  # cycles 1, 2: nothing arrives
+    ecu.tick([])
+    last = ecu.stats()["last_valid_cycle"]
+    assert last == {"CORNER_ClampForce": 0, "CORNER_MotorState": 0, "VCU_BrakeRequest": 0}
+    ecu.tick([corner.on_frame(CanFrame(ID_VOLTAGE, bytes(4)))[0]])  # cycle 3: a force frame
+    assert ecu.stats()["last_valid_cycle"]["CORNER_ClampForce"] == 3
