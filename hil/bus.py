@@ -13,10 +13,12 @@ opens the same bus. :func:`open_bus` owns the invariants of every bus we open:
 
 Interface names (``--bus``):
 
-``remote``  (default) python-can-remote. Without ``--channel`` ``emb-hil run`` starts
-            and stops its own server on python-can's ``virtual`` interface bound to
-            127.0.0.1 on a free port; with ``--channel ws://127.0.0.1:PORT/`` it joins
-            an existing server.
+``emb-mesh`` (default) :mod:`hil.meshbus`, unix-domain sockets between the processes,
+            no server. Without ``--channel`` the command makes a private directory
+            and removes it at the end; with ``--channel DIR`` it joins the nodes on DIR.
+``remote``  python-can-remote. Without ``--channel`` the command starts and stops its
+            own server on python-can's ``virtual`` interface bound to 127.0.0.1 on a
+            free port; with ``--channel ws://127.0.0.1:PORT/`` it joins that server.
 ``virtual`` python-can's in-process virtual bus: ``emb-hil run`` then runs all nodes
             as threads of one process (debugging).
 ``config``  resolved entirely by python-can's own configuration: ``CAN_INTERFACE``,
@@ -26,8 +28,9 @@ Interface names (``--bus``):
 any other   a python-can interface name (``socketcan``, ``pcan``, ``kvaser``, ...),
             e.g. ``--bus socketcan --channel vcan0``.
 
-Without ``--bus``, if ``CAN_INTERFACE`` or ``CAN_CONFIG`` is set in the environment the
-``config`` resolution is used (a real adapter needs no flag); otherwise ``remote``.
+Without ``--bus``: if ``CAN_INTERFACE`` or ``CAN_CONFIG`` is set in the environment the
+``config`` resolution is used (a real adapter needs no flag); a ``--channel`` that is a
+``ws://`` URL means ``remote``; otherwise ``emb-mesh``.
 """
 
 from __future__ import annotations
@@ -51,9 +54,11 @@ except ImportError:  # pragma: no cover - python-can-remote is a dependency
 #: what a bus raises when its transport is gone (server died, adapter unplugged)
 BUS_GONE_ERRORS: tuple[type[BaseException], ...] = (OSError, can.CanError, _WebsocketClosed)
 
-DEFAULT_INTERFACE = "remote"
+DEFAULT_INTERFACE = "emb-mesh"
 #: names handled by the harness itself besides python-can's interface names
 SPECIAL_INTERFACES = ("config",)
+#: interfaces a command starts itself when no channel is given (hil.managed_bus)
+MANAGED_INTERFACES = ("remote", "emb-mesh")
 
 
 @dataclass(frozen=True)
@@ -72,9 +77,10 @@ class BusSpec:
     options: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
 
     @property
-    def needs_managed_server(self) -> bool:
-        """True for the default bus: a python-can-remote server ``emb-hil run`` owns."""
-        return self.interface == "remote" and not self.channel
+    def needs_managed_bus(self) -> bool:
+        """True when the command owns the bus: ``remote`` or ``emb-mesh`` without a
+        channel (:mod:`hil.managed_bus` starts a server or makes a directory)."""
+        return self.interface in MANAGED_INTERFACES and not self.channel
 
     @property
     def in_process_only(self) -> bool:
@@ -116,12 +122,14 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
         "--bus",
         default=None,
         metavar="INTERFACE",
-        help="python-can interface: remote (default: a python-can-remote server on "
-        "127.0.0.1 started by the run), virtual (one process), socketcan, config "
-        "(python-can's env vars / config files), or any python-can interface name",
+        help="python-can interface: emb-mesh (default: unix sockets, no server), remote "
+        "(a python-can-remote server on 127.0.0.1 started by the command), virtual (one "
+        "process), socketcan, config (python-can's env vars / config files), or any "
+        "python-can interface name",
     )
     group.add_argument(
-        "--channel", default=None, help="bus channel (e.g. vcan0, ws://127.0.0.1:PORT/)"
+        "--channel", default=None,
+        help="bus channel (e.g. a mesh directory, vcan0, ws://127.0.0.1:PORT/)"
     )
     group.add_argument(
         "--can-config", default=None, metavar="PATH", help="python-can config file"
@@ -161,7 +169,12 @@ def spec_from_args(
     interface = args.bus
     if interface is None:
         has_env = bool(env.get("CAN_INTERFACE") or env.get("CAN_CONFIG"))
-        interface = "config" if has_env or args.can_config else DEFAULT_INTERFACE
+        if has_env or args.can_config:
+            interface = "config"
+        elif args.channel and args.channel.startswith(("ws://", "wss://")):
+            interface = "remote"  # the channel names a python-can-remote server
+        else:
+            interface = DEFAULT_INTERFACE
     if interface not in SPECIAL_INTERFACES and interface not in can.VALID_INTERFACES:
         known = ", ".join(sorted((*SPECIAL_INTERFACES, *can.VALID_INTERFACES)))
         raise InputError(f"--bus {interface!r}: unknown interface (known: {known})")
@@ -178,8 +191,8 @@ def spec_from_args(
 
 def bus_kwargs(spec: BusSpec, can_filters: Sequence[Mapping[str, Any]] | None) -> dict:
     """The keyword arguments handed to ``can.Bus`` for ``spec`` (resolved config)."""
-    if spec.needs_managed_server:
-        raise InputError("bus remote: no server URL (give --channel ws://127.0.0.1:PORT/)")
+    if spec.needs_managed_bus:
+        raise InputError(f"bus {spec.interface}: no channel (a server URL or a mesh directory)")
     given: dict[str, Any] = dict(spec.options)
     if spec.interface != "config":
         given["interface"] = spec.interface

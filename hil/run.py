@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
-from hil.bus_server import RemoteBusServer
+from hil.managed_bus import ManagedBus, start_managed_bus
 from hil.canlog import CanLogs
 from hil.clock import request_fifo_priority
 from hil.nodes.factory import NodeOptions, check_fault_mode, wrap_node_bus
@@ -192,11 +192,10 @@ def run_hil(cfg: RunConfig) -> RunResult:
         stack.enter_context(raise_on_signals())
         nodes: ProcessNodes | ThreadNodes | None = None
         mon_bus = None
-        server: RemoteBusServer | None = None
+        server: ManagedBus | None = None
         try:
-            if spec.needs_managed_server:
-                server = RemoteBusServer(supervisor)
-                server.start()
+            if spec.needs_managed_bus:
+                server = start_managed_bus(spec, supervisor)
                 spec = server.spec()
                 if cfg.options.rt_priority > 0 and server.child:
                     # before any client connects (its per-client threads inherit it);
@@ -240,6 +239,8 @@ def run_hil(cfg: RunConfig) -> RunResult:
             if nodes is not None:
                 node_stats = nodes.stop()
             close_bus(mon_bus)
+            if server is not None:
+                server.stop()  # the server child, or the mesh directory
             phases["stop_s"] = time.perf_counter() - t_stop
             # the server and any remaining child are stopped by the supervisor,
             # the log is closed by its context manager (in this order, on every path)

@@ -30,8 +30,8 @@ import time
 from pathlib import Path
 
 from firmware_model.errors import InputError
-from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
-from hil.bus_server import RemoteBusServer
+from hil.bus import BUS_GONE_ERRORS, DEFAULT_INTERFACE, BusSpec, close_bus, open_bus
+from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
 from hil.nodes.factory import DEFAULT_RT_PRIORITY, NodeOptions
 from hil.nodes.hosts import ProcessNodes
@@ -44,6 +44,8 @@ HELP = "lockstep sim s per wall s vs the bus round trip; realtime ECU jitter and
 DESCRIPTION = __doc__
 GOAL_RATIO = 1.25
 GOAL_P99_MS = 0.2
+BUS_LABELS = {"emb-mesh": "emb-mesh (unix sockets, no server)",
+              "remote": "python-can-remote 127.0.0.1 (virtual)"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
                         help=f"realtime SCHED_FIFO priority, 0 = normal (default "
                         f"{DEFAULT_RT_PRIORITY})")
+    parser.add_argument("--compare", nargs="*", default=["remote"], choices=sorted(MANAGED_BUSES),
+                        metavar="BUS", help="also measure these buses in the same run "
+                        "(default: remote; the goals are judged on the default bus)")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH",
                         help="write the figures as JSON")
 
@@ -113,32 +118,33 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
     return {**_rtt_stats(rtts), "clients": 2 + listeners}
 
 
-def measure(args: argparse.Namespace) -> dict:
-    if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
-        raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
-    out: dict = {"scenario": args.scenario, "bus": "python-can-remote 127.0.0.1 (virtual)"}
-    with tempfile.TemporaryDirectory(prefix="emb-hil-bench-") as tmp, Supervisor(Path(tmp)) as sup:
-        server = RemoteBusServer(sup)
-        server.start()
-        spec = server.spec()
-        print("bench hil: bare round trip ...", file=sys.stderr, flush=True)
-        before = bare_round_trip(spec, sup, Path(tmp), args.pings)
-        print("bench hil: lockstep ...", file=sys.stderr, flush=True)
+def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.Namespace) -> dict:
+    """Bare round trip (before, after, with 2 more listeners) and the lockstep loop on a
+    fresh ``interface`` bus owned by this run (hil.managed_bus)."""
+    manager = start_managed_bus(BusSpec(interface=interface), sup)
+    try:
+        spec = manager.spec()
+        print(f"bench hil [{interface}]: bare round trip ...", file=sys.stderr, flush=True)
+        before = bare_round_trip(spec, sup, workdir, args.pings)
+        print(f"bench hil [{interface}]: lockstep ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.duration)
         cfg = RunConfig(options=options, mode="lockstep", bus=spec, progress=True,
                         progress_every_s=5.0)
         result = run_hil(cfg)
         if result.error:
-            raise RuntimeError(f"lockstep run failed: {result.error}")
+            raise RuntimeError(f"lockstep run on {interface} failed: {result.error}")
         summary = build_summary(result, cfg, reference=False)
-        after = bare_round_trip(spec, sup, Path(tmp), args.pings)
-        loaded = bare_round_trip(spec, sup, Path(tmp), args.pings, listeners=2)
-        cycles = summary["cycles_completed"]
-        cycle_ms = result.loop_wall_s / cycles * 1e3
-        rtt_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
-        out["bare_round_trip"] = {"before": before, "after": after, "median_ms": rtt_ms,
-                                  "with_2_listeners": loaded}
-        out["lockstep"] = {
+        after = bare_round_trip(spec, sup, workdir, args.pings)
+        loaded = bare_round_trip(spec, sup, workdir, args.pings, listeners=2)
+    finally:
+        manager.stop()
+    cycles = summary["cycles_completed"]
+    cycle_ms = result.loop_wall_s / cycles * 1e3
+    rtt_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
+    return {
+        "bare_round_trip": {"before": before, "after": after, "median_ms": rtt_ms,
+                            "with_2_listeners": loaded},
+        "lockstep": {
             "cycles": cycles,
             "loop_wall_s": result.loop_wall_s,
             "sim_s_per_wall_s": summary["sim_s_per_wall_s"],
@@ -148,8 +154,26 @@ def measure(args: argparse.Namespace) -> dict:
             "goal_ratio": GOAL_RATIO,
             "goal_met": cycle_ms / rtt_ms <= GOAL_RATIO,
             "voltage_frames_sha256": summary["voltage_frames_sha256"],
-        }
-        server.stop()
+        },
+    }
+
+
+def measure(args: argparse.Namespace) -> dict:
+    if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
+        raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
+    buses = [DEFAULT_INTERFACE, *(b for b in args.compare if b != DEFAULT_INTERFACE)]
+    out: dict = {"scenario": args.scenario, "bus": BUS_LABELS.get(DEFAULT_INTERFACE, DEFAULT_INTERFACE),
+                 "buses": {}}
+    with tempfile.TemporaryDirectory(prefix="emb-hil-bench-") as tmp, Supervisor(Path(tmp)) as sup:
+        for interface in buses:
+            out["buses"][interface] = lockstep_on(interface, sup, Path(tmp), args)
+    out.update(out["buses"][DEFAULT_INTERFACE])  # the goal is judged on the default bus
+    if len(buses) > 1:
+        other = out["buses"][buses[1]]
+        out["default_cycle_over_other_round_trip"] = {
+            buses[1]: out["lockstep"]["cycle_ms"] / other["bare_round_trip"]["median_ms"]}
+        hashes = {b: out["buses"][b]["lockstep"]["voltage_frames_sha256"] for b in buses}
+        out["voltage_frames_identical_across_buses"] = len(set(hashes.values())) == 1
     if args.realtime_duration > 0:
         print(f"bench hil: realtime {args.realtime_duration:.0f} s ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.realtime_duration,
@@ -178,21 +202,29 @@ def measure(args: argparse.Namespace) -> dict:
     return out
 
 
-def report_lines(fig: dict) -> list[str]:
-    rt = fig["bare_round_trip"]
-    ls = fig["lockstep"]
-    lines = [
-        f"bus: {fig['bus']}, scenario {fig['scenario']}",
-        f"bare round trip (2 processes): median {rt['before']['median_ms']:.3f} / "
-        f"{rt['after']['median_ms']:.3f} ms (before/after), p99 {rt['before']['p99_ms']:.3f} ms",
-        f"round trip with 2 more listening clients (4 clients, as in a run): median "
+def _bus_lines(label: str, fig: dict) -> list[str]:
+    rt, ls = fig["bare_round_trip"], fig["lockstep"]
+    return [
+        f"[{label}] bare round trip (2 processes): median {rt['before']['median_ms']:.3f} / "
+        f"{rt['after']['median_ms']:.3f} ms (before/after), p99 {rt['before']['p99_ms']:.3f} ms; "
+        f"with 2 more listening clients (4, as in a run): median "
         f"{rt['with_2_listeners']['median_ms']:.3f} ms",
-        f"lockstep: {ls['cycles']} cycles in {ls['loop_wall_s']:.2f} s = "
+        f"[{label}] lockstep: {ls['cycles']} cycles in {ls['loop_wall_s']:.2f} s = "
         f"{ls['sim_s_per_wall_s']:.2f} sim s / wall s, {ls['cycle_ms']:.3f} ms per cycle "
-        f"= {ls['cycle_over_round_trip']:.2f} x bare round trip (goal <= {GOAL_RATIO}: "
+        f"= {ls['cycle_over_round_trip']:.2f} x its bare round trip (goal <= {GOAL_RATIO}: "
         f"{'met' if ls['goal_met'] else 'missed'}); "
-        f"{ls['cycle_over_round_trip_4_clients']:.2f} x the 4-client round trip",
+        f"{ls['cycle_over_round_trip_4_clients']:.2f} x its 4-client round trip",
     ]
+
+
+def report_lines(fig: dict) -> list[str]:
+    lines = [f"default bus: {fig['bus']}, scenario {fig['scenario']}"]
+    for interface, bus_fig in fig["buses"].items():
+        lines += _bus_lines(interface, bus_fig)
+    for other, ratio in fig.get("default_cycle_over_other_round_trip", {}).items():
+        lines.append(f"default-bus lockstep cycle = {ratio:.2f} x the bare round trip of {other}; "
+                     f"voltage frames identical across buses: "
+                     f"{fig['voltage_frames_identical_across_buses']}")
     if "realtime" in fig:
         r = fig["realtime"]
         e = r["ecu"]

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from firmware_model.com_contract import CONTRACT_FRAMES, load_contract
 from firmware_model.errors import InputError
+from hil.bus import DEFAULT_INTERFACE, MANAGED_INTERFACES
 from hil.fault_spec import __doc__ as SPEC_DOC
 from hil.fault_report import RUN_CYCLES, markdown_table, run_all, run_experiment
 from hil.reliability import (
@@ -54,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                       help="flood = this many times the contract's worst-case load (default 5)")
     load.add_argument("--duration", type=float, default=3.0, metavar="S", help="scenario seconds (default 3)")
     load.add_argument("--json", type=Path, default=None, metavar="PATH", help="the run's summary JSON")
+    load.add_argument("--bus", choices=MANAGED_INTERFACES, default=DEFAULT_INTERFACE,
+                      help=f"the bus this command starts for the run and the flood (default "
+                      f"{DEFAULT_INTERFACE})")
     load.set_defaults(handler=_load)
     report = sub.add_parser("report", help="every experiment and the E2E statistics")
     _e2e_args(report)
@@ -99,12 +103,12 @@ def _loop(args: argparse.Namespace) -> int:
 
 
 def _load(args: argparse.Namespace) -> int:
-    """Start a loopback python-can-remote server, a babbler client and `emb-hil run` on it."""
+    """Start a bus of our own (``--bus``), a babbler client and `emb-hil run` on it."""
     import subprocess
     import tempfile
 
-    from hil.bus import close_bus, id_filters, open_bus
-    from hil.bus_server import RemoteBusServer
+    from hil.bus import BusSpec, close_bus, id_filters, open_bus
+    from hil.managed_bus import start_managed_bus
     from hil.busload import bus_load
     from hil.fault_load import Babbler, frames_per_ms_for_load
     from hil.supervisor import Supervisor
@@ -116,8 +120,7 @@ def _load(args: argparse.Namespace) -> int:
     per_ms = frames_per_ms_for_load(args.load_factor * bus_load(load_contract()).total_worst)
     with tempfile.TemporaryDirectory(prefix="emb-hil-load-") as tmp, Supervisor(Path(tmp)) as sup:
         out = Path(tmp) / "run.json" if args.json is None else args.json
-        server = RemoteBusServer(sup)
-        server.start()
+        server = start_managed_bus(BusSpec(interface=args.bus), sup)
         if args.mode == "realtime" and server.child is not None:
             # as `emb-hil run` does for the server it owns: the relay above the nodes (50)
             from hil.clock import request_fifo_priority
@@ -131,7 +134,7 @@ def _load(args: argparse.Namespace) -> int:
         try:
             run = subprocess.run(
                 [sys.executable, "-m", "hil.cli", "run", "--mode", args.mode, "--scenario", "paper-fig7",
-                 "--duration", repr(args.duration), "--channel", server.url, "--json", str(out), "--quiet"],
+                 "--duration", repr(args.duration), *server.spec().to_argv(), "--json", str(out), "--quiet"],
                 capture_output=True, text=True, timeout=args.duration * 60 + 120,
             )
         finally:

@@ -145,7 +145,7 @@ def _finish_resim(args: argparse.Namespace, report) -> int:  # type: ignore[no-u
 
 def _run_bus(args: argparse.Namespace) -> int:
     from hil.bus import close_bus, open_bus, spec_from_args
-    from hil.bus_server import RemoteBusServer
+    from hil.managed_bus import start_managed_bus
     from hil.logread import read_log
     from hil.replay_bus import play, plot_timing
     from hil.supervisor import Supervisor, raise_on_signals
@@ -165,11 +165,10 @@ def _run_bus(args: argparse.Namespace) -> int:
     loops = args.max_loops if args.loop else 1
     with raise_on_signals(), Supervisor() as supervisor:
         server = None
-        if spec.needs_managed_server:
-            server = RemoteBusServer(supervisor)
-            server.start()
+        if spec.needs_managed_bus:
+            server = start_managed_bus(spec, supervisor)
             spec = server.spec()
-            print(f"bus: python-can-remote server at {server.url}", file=sys.stderr)
+            print(f"bus: {spec.describe()} (others join it with --channel)", file=sys.stderr)
         bus = open_bus(spec)
         try:
             if args.start_delay:

@@ -17,9 +17,16 @@ def _args(*argv: str) -> argparse.Namespace:
     return parser.parse_args(list(argv))
 
 
-def test_default_is_a_managed_remote_server_without_env():
+def test_default_is_a_managed_mesh_without_env():
     spec = spec_from_args(_args(), environ={})
-    assert spec.interface == "remote" and spec.needs_managed_server
+    assert spec.interface == "emb-mesh" and spec.needs_managed_bus
+
+
+def test_a_websocket_channel_without_bus_means_python_can_remote():
+    spec = spec_from_args(_args("--channel", "ws://127.0.0.1:5000/"), environ={})
+    assert spec.interface == "remote" and not spec.needs_managed_bus
+    mesh = spec_from_args(_args("--channel", "/tmp/some-mesh"), environ={})
+    assert mesh.interface == "emb-mesh" and mesh.channel == "/tmp/some-mesh"
 
 
 def test_can_interface_env_switches_to_python_can_config():

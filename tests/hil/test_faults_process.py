@@ -1,7 +1,7 @@
 """Process faults on a real `emb-hil run`: kill -9 a node or the bus server mid-brake.
 
-Each test starts ``emb-hil run --mode realtime`` (three node processes and the
-python-can-remote server on 127.0.0.1), waits until the brake is applied (the ASC
+Each test starts ``emb-hil run --mode realtime`` (three node processes on the default
+emb-mesh bus, and again on python-can-remote with its server on 127.0.0.1), waits until the brake is applied (the ASC
 log, flushed per frame, holds 400 ms of frames), SIGKILLs one process and then
 checks, from the log the run recorded, what the survivors did, cycle by cycle:
 
@@ -69,11 +69,12 @@ def _ecu_is_driving(log: Path) -> bool:
     return False
 
 
-def _run_and_kill(tmp_path: Path, victim: str) -> tuple[subprocess.CompletedProcess, Path, list[int]]:
-    """Start a realtime run, SIGKILL ``victim`` (plant, ecu or server) mid-brake."""
+def _run_and_kill(tmp_path: Path, victim: str, bus: str = "emb-mesh"
+                  ) -> tuple[subprocess.CompletedProcess, Path, list[int]]:
+    """Start a realtime run on ``bus``, SIGKILL ``victim`` (plant, ecu or server) mid-brake."""
     log = tmp_path / "run.asc"
     cmd = [*EMB_HIL, "run", "--mode", "realtime", "--scenario", "paper-fig7", "--duration", "5",
-           "--log", str(log), "--json", str(tmp_path / "run.json"), "--quiet"]
+           "--log", str(log), "--json", str(tmp_path / "run.json"), "--quiet", "--bus", bus]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     family: list[int] = []
     try:
@@ -116,9 +117,13 @@ def _frames(log: Path) -> list:
     return list(frames)
 
 
+BUSES = ("emb-mesh", "remote")
+
+
 @pytest.mark.timeout(200)
-def test_kill_plant_mid_brake_ecu_drives_zero_volt_within_sensor_timeout(tmp_path: Path) -> None:
-    result, log, family = _run_and_kill(tmp_path, "plant")
+@pytest.mark.parametrize("bus", BUSES)
+def test_kill_plant_mid_brake_ecu_drives_zero_volt_within_sensor_timeout(tmp_path: Path, bus: str) -> None:
+    result, log, family = _run_and_kill(tmp_path, "plant", bus)
     assert result.returncode == 1, result.stderr
     assert "node plant" in result.stderr and "SIGKILL" in result.stderr  # says what happened
     _assert_nothing_left(family)
@@ -151,8 +156,9 @@ def test_kill_plant_mid_brake_ecu_drives_zero_volt_within_sensor_timeout(tmp_pat
 
 
 @pytest.mark.timeout(200)
-def test_kill_ecu_mid_brake_corner_watchdog_cuts_the_motor(tmp_path: Path) -> None:
-    result, log, family = _run_and_kill(tmp_path, "ecu")
+@pytest.mark.parametrize("bus", BUSES)
+def test_kill_ecu_mid_brake_corner_watchdog_cuts_the_motor(tmp_path: Path, bus: str) -> None:
+    result, log, family = _run_and_kill(tmp_path, "ecu", bus)
     assert result.returncode == 1, result.stderr
     assert "ecu" in result.stderr
     _assert_nothing_left(family)
@@ -176,7 +182,7 @@ def test_kill_ecu_mid_brake_corner_watchdog_cuts_the_motor(tmp_path: Path) -> No
 
 @pytest.mark.timeout(200)
 def test_kill_bus_server_every_node_exits_and_the_run_reports_it(tmp_path: Path) -> None:
-    result, log, family = _run_and_kill(tmp_path, "server")
+    result, log, family = _run_and_kill(tmp_path, "server", "remote")  # the mesh has none
     assert result.returncode == 1, result.stderr
     # the run says what happened: its own recorder or a node (exit code 3 = bus lost)
     # notices first, whichever reads the closed socket first

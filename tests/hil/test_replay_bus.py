@@ -166,15 +166,17 @@ def test_cli_plays_onto_a_remote_server_that_another_client_listens_to(tmp_path:
     assert "timing error p50" in done.stdout
 
 
-def test_cli_default_bus_starts_its_own_server_and_loops_bounded(tmp_path: Path) -> None:
+@pytest.mark.parametrize("bus, shown", [(None, "bus: emb-mesh /"),
+                                         ("remote", "bus: remote ws://127.0.0.1:")])
+def test_cli_owns_its_bus_when_no_channel_and_loops_bounded(tmp_path: Path, bus, shown) -> None:
     path = tmp_path / "short.log"
     with can.Logger(str(path)) as logger:
         for f in _frames(20):
             logger.on_message_received(can.Message(timestamp=f.time_s, arbitration_id=0x0B0,
                                                    is_extended_id=False, data=f.data))
     done = _cli("replay", str(path), "--into", "bus", "--loop", "--max-loops", "3",
-                "--json", str(tmp_path / "loop.json"))
+                "--json", str(tmp_path / "loop.json"), *(["--bus", bus] if bus else []))
     assert done.returncode == 0, done.stderr
     summary = json.loads((tmp_path / "loop.json").read_text())
     assert (summary["frames_sent"], summary["loops"], summary["stopped_by"]) == (60, 3, "loop count")
-    assert "python-can-remote server at ws://127.0.0.1:" in done.stderr
+    assert shown in done.stderr  # where others join it

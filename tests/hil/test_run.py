@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -109,7 +110,7 @@ def test_summary_counts_frames_states_and_metrics(lockstep_runs):
     assert all(f["lost_counter_gaps"] == 0 and f["e2e_crc_errors"] == 0 for f in frames.values())
     assert summary["ecu_state_history"][0]["state"] == "ACTIVE"
     assert summary["sim_s"] == pytest.approx(DURATION_S)
-    assert summary["bus"].startswith("remote ws://127.0.0.1:")
+    assert summary["bus"].startswith("emb-mesh /")  # the default bus
     assert summary["phases_s"]["start_s"] > 0
 
 
@@ -169,10 +170,10 @@ def _all_gone(procs: list[psutil.Process], timeout_s: float = 10.0) -> bool:
     return not alive
 
 
-def _start_long_run(tmp_path: Path, log: Path) -> subprocess.Popen:
+def _start_long_run(tmp_path: Path, log: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "hil.cli", "run", "--scenario", SCENARIO, "--duration", "60",
-         "--log", str(log), "--quiet"],
+         "--log", str(log), "--quiet", *extra],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 
@@ -198,17 +199,24 @@ def test_a_node_that_dies_is_reported_and_nothing_is_left_behind(tmp_path):
     assert _all_gone(family)
 
 
+def _mesh_dirs() -> set[Path]:
+    return set(Path(tempfile.gettempdir()).glob("emb-hil-mesh-*"))
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_signal_stops_every_child_and_closes_the_log(tmp_path, signum):
+@pytest.mark.parametrize("bus, children", [("emb-mesh", 3), ("remote", 4)])  # + bus server
+def test_signal_stops_every_child_and_closes_the_log(tmp_path, signum, bus, children):
     log = tmp_path / "sig.asc"
-    run = _start_long_run(tmp_path, log)
+    mesh_before = _mesh_dirs()
+    run = _start_long_run(tmp_path, log, "--bus", bus)
     _wait_log_frames(log)
     family = _descendants(run.pid)
-    assert len(family) == 4  # bus server + three nodes
+    assert len(family) == children
     run.send_signal(signum)
     run.communicate(timeout=60)
     assert run.returncode == 128 + signum
     assert _all_gone(family)
+    assert _mesh_dirs() <= mesh_before  # the run's mesh directory is gone too
     text = log.read_text()
     assert text.rstrip().endswith("End TriggerBlock")  # closed, not just flushed
     assert len(list(can.LogReader(str(log)))) > 30

@@ -27,4 +27,6 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     assert lock["cycles"] == 100 and lock["cycle_ms"] > 0
     assert lock["cycle_over_round_trip"] == lock["cycle_ms"] / rtt["median_ms"]
     assert "realtime" not in fig
-    assert "x bare round trip" in proc.stdout
+    assert fig["buses"]["emb-mesh"]["lockstep"] == lock  # the goal: judged on the default bus
+    assert set(fig["buses"]) == {"emb-mesh", "remote"} and fig["voltage_frames_identical_across_buses"]
+    assert "x its bare round trip" in proc.stdout

@@ -1,0 +1,392 @@
+"""``emb-mesh``: a CAN bus between the processes of one machine, with no server.
+
+A python-can interface (``can.Bus(interface="emb-mesh", channel=DIR)``, registered
+through python-can's ``can.interface`` entry point, so ``can.logger``, ``can.player``
+and every tool built on python-can use it too). The channel is a directory; every bus
+opened on it is one node and binds a unix-domain stream socket there. A node joining
+connects to every node already present (under an ``flock`` on ``DIR/.lock``, so each
+pair of nodes gets exactly one connection); a send writes the frame to every peer
+directly: one kernel hop per frame and no relay process, which is where
+python-can-remote spends its time (``emb-hil bench hil`` measures both).
+
+What it models of a CAN bus, and what not:
+
+* every node receives every frame sent by the others (never its own unless
+  ``receive_own_messages=True``); frames from one sender arrive in send order, and a
+  recorder (a node without filters) sees every answer after the frame that caused it
+  (catch-all listeners are written first; each receive batch is sorted by send time);
+* acceptance filters: a node tells its peers its ``can_filters`` (and every later
+  ``set_filters``) when it connects, and senders skip a peer whose filters reject the
+  frame, as a CAN controller's hardware filter never wakes its CPU; python-can's own
+  software filter then runs on receive as on every bus;
+* the timestamp is the receiver's ``time.time()`` when it delivered the frame, as a
+  logger's receive stamp: never decreasing. The record also carries the sender's
+  ``time.monotonic()`` at send (one clock for all processes of a machine), which
+  orders what a receiver reads from several peers (``MeshBus._drain``);
+* a receiver that does not keep up: frames wait in the kernel socket buffer, then in a
+  per-peer send queue of at most ``max_pending_frames`` frames (default 20 000); past
+  that the frame is dropped for that receiver and counted in ``overrun_frames``, as a
+  CAN controller's receive FIFO overruns. No queue grows without bound;
+* no bandwidth, arbitration or error frames (as python-can-remote and ``virtual``);
+* a node that dies (even ``kill -9``) simply leaves: its peers see the connection
+  close; its stale socket file is removed by the next node that joins.
+
+Only unix-domain sockets: nothing leaves the machine. The wire record is a 16-byte
+header ``<dIBBBB`` (send stamp s, identifier or hello length, kind, flags, DLC, data
+length) followed by the data bytes; kind 1 (hello) carries the sender's filters as JSON.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import itertools
+import json
+import os
+import select
+import socket
+import struct
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import can
+
+INTERFACE = "emb-mesh"
+_HEADER = struct.Struct("<dIBBBB")
+_KIND_FRAME, _KIND_HELLO = 0, 1
+_EXTENDED, _REMOTE, _ERROR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
+_SOCKET_PATH_MAX = 107  # sun_path is 108 bytes with its NUL
+_READ_CHUNK = 1 << 16
+_names = itertools.count()
+
+
+def _flags(msg: can.Message) -> int:
+    return ((_EXTENDED if msg.is_extended_id else 0) | (_REMOTE if msg.is_remote_frame else 0)
+            | (_ERROR if msg.is_error_frame else 0) | (_FD if msg.is_fd else 0)
+            | (_BRS if msg.bitrate_switch else 0) | (_ESI if msg.error_state_indicator else 0))
+
+
+def encode_frame(msg: can.Message, timestamp_s: float) -> bytes:
+    """The wire record of ``msg`` (header + data)."""
+    data = bytes(msg.data)
+    return _HEADER.pack(timestamp_s, msg.arbitration_id, _KIND_FRAME, _flags(msg), msg.dlc,
+                        len(data)) + data
+
+
+def encode_hello(can_filters: Any) -> bytes:
+    body = json.dumps({"filters": can_filters}).encode()
+    return _HEADER.pack(0.0, len(body), _KIND_HELLO, 0, 0, 0) + body
+
+
+def _matches(filters: list[dict] | None, msg: can.Message) -> bool:
+    if not filters:
+        return True
+    for f in filters:
+        if "extended" in f and f["extended"] != msg.is_extended_id:
+            continue
+        if (msg.arbitration_id ^ f["can_id"]) & f["can_mask"] == 0:
+            return True
+    return False
+
+
+class _Peer:
+    """One connection to another node: its receive buffer, send queue and filters."""
+
+    __slots__ = ("sock", "rx", "tx", "tx_frames", "filters")
+
+    def __init__(self, sock: socket.socket) -> None:
+        sock.setblocking(False)
+        self.sock = sock
+        self.rx = bytearray()
+        self.tx = bytearray()  # bytes the kernel did not take yet
+        self.tx_frames = 0  # frames (approximately) in ``tx``
+        self.filters: list[dict] | None = None  # None: not told yet, send everything
+
+    def write(self, record: bytes, max_pending_frames: int) -> bool:
+        """Queue ``record`` and push what the kernel takes; False = dropped (overrun)."""
+        if self.tx:
+            if self.tx_frames >= max_pending_frames:
+                return False
+            self.tx += record
+            self.tx_frames += 1
+            self.flush()
+            return True
+        try:
+            sent = self.sock.send(record)
+        except BlockingIOError:
+            sent = 0
+        if sent < len(record):
+            self.tx += record[sent:]
+            self.tx_frames = 1
+        return True
+
+    def flush(self) -> None:
+        """Push queued bytes; raises OSError when the peer is gone."""
+        if not self.tx:
+            return
+        try:
+            sent = self.sock.send(self.tx)
+        except BlockingIOError:
+            return
+        del self.tx[:sent]
+        if not self.tx:
+            self.tx_frames = 0
+
+
+class MeshBus(can.BusABC):
+    """See the module docstring. ``channel``: the directory shared by the nodes."""
+
+    def __init__(self, channel: Any, can_filters: Any = None, receive_own_messages: bool = False,
+                 max_pending_frames: int = 20_000, **kwargs: Any) -> None:
+        if not channel:
+            raise ValueError("emb-mesh needs a channel: a directory shared by the nodes")
+        self._dir = Path(str(channel))
+        self._peers: dict[int, _Peer] = {}
+        self._send_order: list[tuple[int, _Peer]] = []
+        self._rx: deque[can.Message] = deque()
+        self._held: list[tuple[float, can.Message]] = []  # read, sent after the last cut
+        self._own = bool(receive_own_messages)
+        self._max_pending = int(max_pending_frames)
+        self._hello = encode_hello(None)
+        self.overrun_frames = 0  # frames dropped because a receiver fell behind
+        self.rx_frames = 0  # frames read off the sockets (before python-can's filter)
+        self.channel_info = f"emb-mesh {self._dir}"
+        self._path = self._dir / f"{os.getpid()}-{next(_names)}.sock"
+        if len(os.fsencode(self._path)) > _SOCKET_PATH_MAX:
+            raise ValueError(f"emb-mesh channel {self._dir}: path too long for a unix socket")
+        self._dir.mkdir(mode=0o700, parents=True, exist_ok=True)
+        self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._joined = False
+        # sets the hello and publishes the filters (before the socket exists)
+        super().__init__(channel, can_filters=can_filters, **kwargs)
+        try:
+            self._join()
+        except OSError:
+            self._listener.close()
+            raise
+
+    # --- membership -------------------------------------------------------------
+    def _join(self) -> None:
+        with open(self._dir / ".lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            self._listener.bind(str(self._path))
+            self._listener.listen(64)
+            self._listener.setblocking(False)
+            for other in sorted(self._dir.glob("*.sock")):
+                if other != self._path:
+                    self._connect(other)
+        self._joined = True
+
+    def _connect(self, path: Path) -> None:
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        try:
+            sock.connect(str(path))
+        except OSError as err:
+            sock.close()
+            if err.errno in (errno.ECONNREFUSED, errno.ENOENT):
+                for stale in (path, path.with_suffix(".filters")):
+                    with contextlib.suppress(OSError):
+                        stale.unlink()  # left by a node that died; nobody listens
+                return
+            raise
+        self._add(sock, _read_filters(path.with_suffix(".filters")))
+
+    def _add(self, sock: socket.socket, filters: list[dict] | None = None) -> None:
+        peer = _Peer(sock)
+        peer.filters = filters
+        self._peers[sock.fileno()] = peer
+        self._reorder()
+        peer.write(self._hello, self._max_pending)
+
+    def _accept(self) -> None:
+        """Take every node that connected since the last look (never blocks)."""
+        while True:
+            try:
+                sock, _ = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            self._add(sock)
+
+    def _drop(self, fd: int) -> None:
+        peer = self._peers.pop(fd, None)
+        if peer is not None:
+            peer.sock.close()
+            self._reorder()
+
+    def _reorder(self) -> None:
+        """Catch-all listeners (loggers, analysers) first, peers with acceptance
+        filters (the nodes that answer) after: a frame is in every recorder's socket
+        before any node can react to it, so a recorder never holds an answer without
+        the frame that caused it (see ``_read_ready``)."""
+        self._send_order = sorted(self._peers.items(), key=lambda item: item[1].filters is not None)
+
+    @property
+    def peer_count(self) -> int:
+        return len(self._peers)
+
+    # --- python-can hooks -----------------------------------------------------------
+    def _apply_filters(self, filters: Any) -> None:
+        listed = [dict(f) for f in filters] if filters else None
+        self._hello = encode_hello(listed)
+        # for nodes that join later: they read it before their first frame to us
+        tmp = self._path.with_suffix(".filters-new")
+        tmp.write_text(json.dumps({"filters": listed}))
+        tmp.replace(self._path.with_suffix(".filters"))
+        if self._joined:
+            self._accept()  # nodes that connected but were not taken yet hear it too
+        for fd, peer in list(self._peers.items()):
+            try:
+                peer.write(self._hello, self._max_pending)
+            except OSError:
+                self._drop(fd)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Write ``msg`` to every peer whose filters accept it; never blocks."""
+        self._accept()
+        record = encode_frame(msg, time.monotonic())
+        for fd, peer in self._send_order:
+            if not _matches(peer.filters, msg):
+                continue
+            try:
+                if not peer.write(record, self._max_pending):
+                    self.overrun_frames += 1
+            except OSError:
+                self._drop(fd)
+        if self._own:
+            _, own = _message(record, 0)
+            own.timestamp, own.is_rx = time.time(), False
+            self._rx.append(own)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self._rx:
+            return self._rx.popleft(), False
+        deadline = None if timeout is None else time.perf_counter() + timeout
+        while True:
+            readable: list[socket.socket] = []
+            if not self._held:  # else: re-read at once, the held frames are due
+                wait = None if deadline is None else max(0.0, deadline - time.perf_counter())
+                readers = [self._listener, *(p.sock for p in self._peers.values())]
+                writers = [p.sock for p in self._peers.values() if p.tx]
+                try:
+                    readable, writable, _ = select.select(readers, writers, [], wait)
+                except InterruptedError:
+                    writable = []
+                for sock in writable:
+                    self._flush(sock.fileno())
+                if self._listener in readable:
+                    self._accept()
+            if self._held or readable:
+                self._drain()
+            if self._rx:
+                return self._rx.popleft(), False
+            if deadline is not None and time.perf_counter() >= deadline:
+                return None, False
+
+    def _flush(self, fd: int) -> None:
+        peer = self._peers.get(fd)
+        if peer is None:
+            return
+        try:
+            peer.flush()
+        except OSError:
+            self._drop(fd)
+
+    def _drain(self) -> None:
+        """Read every peer and deliver, in send-stamp order, the frames sent before now.
+
+        Why this gives a recorder the bus's causal order: catch-all listeners are
+        written first (``_reorder``), so the cause of any answer is in our socket
+        before the answer is even stamped. Every frame stamped before ``cut_s`` (taken
+        before reading) therefore has its cause read by the end of this pass, and is
+        delivered with it, sorted; a frame stamped after ``cut_s`` waits for the next
+        pass (at once). Each socket alone keeps its sender's order.
+        """
+        cut_s = time.monotonic()
+        batch, self._held = self._held, []
+        for fd in list(self._peers):
+            self._read(fd, batch)
+        if not batch:
+            return
+        batch.sort(key=_send_stamp)
+        received_s = time.time()  # one receive stamp per delivery: never decreasing
+        for sent_s, msg in batch:
+            if sent_s > cut_s:
+                self._held.append((sent_s, msg))
+            else:
+                msg.timestamp = received_s
+                self._rx.append(msg)
+                self.rx_frames += 1
+
+    def _read(self, fd: int, batch: list[tuple[float, can.Message]]) -> None:
+        peer = self._peers.get(fd)
+        if peer is None:
+            return
+        chunk = b""
+        while True:
+            try:
+                part = peer.sock.recv(_READ_CHUNK)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                part = b""
+            if not part:
+                self._drop(fd)  # the other node left (or died)
+                break
+            chunk += part
+            if len(part) < _READ_CHUNK:
+                break
+        if not chunk:
+            return
+        buf = peer.rx
+        buf += chunk
+        pos, size = 0, _HEADER.size
+        while len(buf) - pos >= size:
+            _, ident, kind, _, _, length = _HEADER.unpack_from(buf, pos)
+            body = ident if kind == _KIND_HELLO else length
+            if len(buf) - pos < size + body:
+                break
+            if kind == _KIND_HELLO:
+                peer.filters = json.loads(bytes(buf[pos + size:pos + size + body]))["filters"]
+                self._reorder()
+            else:
+                batch.append(_message(buf, pos))
+            pos += size + body
+        del buf[:pos]
+
+    def shutdown(self) -> None:
+        if self._is_shutdown:
+            return
+        for fd in list(self._peers):
+            self._drop(fd)
+        self._listener.close()
+        for own in (self._path, self._path.with_suffix(".filters")):
+            with contextlib.suppress(OSError):
+                own.unlink()
+        super().shutdown()
+
+
+def _read_filters(path: Path) -> list[dict] | None:
+    """A node's published filters (None: receives everything, or not readable)."""
+    try:
+        return json.loads(path.read_text())["filters"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _send_stamp(item: tuple[float, can.Message]) -> float:
+    return item[0]
+
+
+def _message(buf: bytes | bytearray, pos: int) -> tuple[float, can.Message]:
+    """(send stamp, message) of the record at ``pos`` (timestamp set on delivery)."""
+    sent_s, ident, _, flags, dlc, length = _HEADER.unpack_from(buf, pos)
+    start = pos + _HEADER.size
+    return sent_s, can.Message(
+        timestamp=0.0, arbitration_id=ident, is_extended_id=bool(flags & _EXTENDED),
+        is_remote_frame=bool(flags & _REMOTE), is_error_frame=bool(flags & _ERROR),
+        is_fd=bool(flags & _FD), bitrate_switch=bool(flags & _BRS),
+        error_state_indicator=bool(flags & _ESI), dlc=dlc, data=bytes(buf[start:start + length]),
+        channel=None, is_rx=True, check=False)
