@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -158,6 +159,19 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
     }
 
 
+def timer_baseline(args: argparse.Namespace) -> dict:
+    """The bare 1 kHz task (hil.benchmarks._timer_baseline) in a child process, with
+    the realtime nodes' waiter, priority and spin, for ``--realtime-duration`` s."""
+    cycles = int(round(args.realtime_duration * 1e3))
+    done = subprocess.run(
+        [sys.executable, "-m", "hil.benchmarks._timer_baseline", "--cycles", str(cycles),
+         "--rt-priority", str(args.rt_priority), "--spin", repr(NodeOptions().spin_s)],
+        capture_output=True, text=True, timeout=args.realtime_duration * 3 + 60)
+    if done.returncode != 0:
+        raise RuntimeError(f"timer baseline failed: {done.stderr.strip()[-300:]}")
+    return json.loads(done.stdout)
+
+
 def measure(args: argparse.Namespace) -> dict:
     if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
         raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
@@ -175,6 +189,9 @@ def measure(args: argparse.Namespace) -> dict:
         hashes = {b: out["buses"][b]["lockstep"]["voltage_frames_sha256"] for b in buses}
         out["voltage_frames_identical_across_buses"] = len(set(hashes.values())) == 1
     if args.realtime_duration > 0:
+        print(f"bench hil: bare 1 kHz timer, {args.realtime_duration:.0f} s (the machine's "
+              f"own jitter) ...", file=sys.stderr, flush=True)
+        out["realtime_timer_baseline"] = timer_baseline(args)
         print(f"bench hil: realtime {args.realtime_duration:.0f} s ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.realtime_duration,
                               rt_priority=args.rt_priority)
@@ -228,6 +245,13 @@ def report_lines(fig: dict) -> list[str]:
     if "realtime" in fig:
         r = fig["realtime"]
         e = r["ecu"]
+        b = fig.get("realtime_timer_baseline")
+        if b:
+            lines.append(
+                f"baseline, bare 1 kHz timer, no bus ({b['scheduler']}): jitter p50 "
+                f"{b['jitter_p50_ms']:.3f} p99 {b['jitter_p99_ms']:.3f} max "
+                f"{b['jitter_max_ms']:.3f} ms, overruns {b['overruns']}, missed releases "
+                f"{b['missed_releases']} of {b['cycles']}")
         if e:
             lines.append(
                 f"realtime {r['duration_s']:.0f} s ({r['scheduler']}): ECU jitter p50 "
