@@ -4,8 +4,8 @@
     python -m hil.make_reference_logs --check    # regenerate into a temp dir, compare
 
 Each log is recorded by the real multi-process harness: ``emb-hil run --scenario S
---mode lockstep --log can/logs/S.<suffix>`` (three OS processes on the default bus, a
-python-can-remote server on 127.0.0.1; the log is written by hil.canlog through
+--mode lockstep --log can/logs/S.<suffix>`` (three OS processes on the default bus,
+emb-mesh; the log is written by hil.canlog through
 python-can's writers). Lockstep runs are deterministic, so the frames of every
 identifier (payloads, in order) of a regenerated log are identical; the timestamps
 (wall-clock times of a faster-than-real-time run) and the interleaving of frames

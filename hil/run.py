@@ -2,8 +2,9 @@
 
 :func:`run_hil` owns the run's life cycle and its invariants:
 
-1. the bus: the default starts a python-can-remote server on 127.0.0.1 (a free
-   port) and stops it at the end; any other :class:`hil.bus.BusSpec` is used as is;
+1. the bus: without a channel, ``emb-mesh`` (default) gets a private directory and
+   ``remote`` a python-can-remote server on 127.0.0.1 (a free port), both removed at
+   the end (:mod:`hil.managed_bus`); any other :class:`hil.bus.BusSpec` is used as is;
 2. the nodes (corner/plant, ECU, VCU) start as separate processes
    (:class:`hil.nodes.hosts.ProcessNodes`) or, on ``--bus virtual``, as threads;
 3. this process joins the bus as a passive listener *before* the start signal:

@@ -1,21 +1,24 @@
 """`emb-hil bench hil`: the HIL loop over the default bus, against that bus's round trip.
 
-In one run, on one python-can-remote server (python-can ``virtual`` behind it,
-127.0.0.1):
+In one run, for the default bus (emb-mesh) and each ``--compare`` bus (default:
+python-can-remote, server on 127.0.0.1 over python-can ``virtual``), each started by
+the benchmark:
 
 1. **bare round trip** (baseline): an echo node process answers PING frames; this
    process sends the next PING after each PONG (``--pings`` round trips, after a
    warm-up), measured before and after the loop; also once with two more clients
-   that receive every frame (a run has four clients: three nodes and the monitor;
-   the server relays each frame to every other client from one Python process);
+   that receive every frame (a run has four: three nodes and the monitor);
 2. **lockstep**: `emb-hil run`'s three node processes plus this process as the
    logger/monitor, ``--duration`` simulated seconds; reported as simulated s per wall
    s and wall time per cycle; ratio = lockstep cycle / bare round-trip median
-   (goal <= 1.25: a cycle costs two frame hops, like a round trip);
-3. **realtime**: ``--realtime-duration`` s (default 60) of the same loop on the wall
-   clock; the ECU task's period jitter p50/p99/max, release latency, overruns and
-   missed releases (goal p99 <= 0.2 ms, 0 overruns), and how far the realtime
-   trajectory is from the one-process closed loop (tolerance evidence).
+   (goal <= 1.25: a cycle costs two frame hops, like a round trip, plus the nodes'
+   own work); the goal is judged on the default bus;
+3. **realtime** (default bus): first a bare 1 kHz timer with no bus and no work
+   (hil.benchmarks._timer_baseline: what the machine does to a 1 ms task), then
+   ``--realtime-duration`` s (default 60) of the loop on the wall clock; the ECU task's
+   period jitter p50/p99/max, release latency, overruns and missed releases (goal p99
+   <= 0.2 ms, 0 overruns), and how far the realtime trajectory is from the one-process
+   closed loop (tolerance evidence).
 """
 
 from __future__ import annotations

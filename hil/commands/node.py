@@ -24,10 +24,12 @@ take the other side of the bus:
          complete (lockstep) or every 1 ms (realtime)
   vcu    plays --scenario as VCU_BrakeRequest every 10 ms
 
-The bus flags are those of `emb-hil run`; the default bus here is python-can-remote
-and needs --channel ws://127.0.0.1:PORT/ of a running server
-(python -m can_remote --interface=virtual -H 127.0.0.1 -p PORT), or use --bus
-socketcan --channel vcan0 / python-can's configuration. Stops on Ctrl-C or SIGTERM,
+The bus flags are those of `emb-hil run`; the default bus here is emb-mesh and needs
+--channel DIR, the directory the other nodes and tools use
+(python -m can.logger -i emb-mesh -c DIR records it); or --channel
+ws://127.0.0.1:PORT/ of a running python-can-remote server (python -m can_remote
+--interface=virtual -H 127.0.0.1 -p PORT), --bus socketcan --channel vcan0, or
+python-can's configuration. Stops on Ctrl-C or SIGTERM,
 after --max-wall seconds, or when its part is done (plant/vcu: the scenario).
 """
 

@@ -22,8 +22,11 @@ Run a scenario hardware-in-the-loop style: the brake corner (plant), the ECU
 scenario) run as three OS processes and talk only through the CAN frames of
 dbc/emb.dbc. This process records every frame (--log) and writes a summary (--json).
 
-Default bus: a python-can-remote server on python-can's virtual interface, bound
-to 127.0.0.1 on a free port, started and stopped by this command. --bus virtual runs
+Default bus: emb-mesh (hil/meshbus.py), unix sockets between the processes, no
+server; this command makes a private directory for it and removes it at the end
+(--channel DIR joins a given one). --bus remote: a python-can-remote server on
+python-can's virtual interface, bound to 127.0.0.1 on a free port, started and
+stopped by this command (--channel ws://... joins one). --bus virtual runs
 the nodes as threads of this process; --bus socketcan --channel vcan0, or any
 python-can interface / configuration (CAN_INTERFACE, CAN_CHANNEL, CAN_CONFIG, config
 files, --can-config), puts them on that bus.

@@ -1,8 +1,10 @@
-"""Load: a babbling node floods the real default bus with unrelated frames at 5x the
+"""Load: a babbling node floods the real bus with unrelated frames at 5x the
 contract's worst-case load while `emb-hil run` runs in lockstep.
 
 The flood (hil.fault_load.Babbler, 8.4 frames of 8 bytes per ms = 5 x 45.3 %) joins
-the python-can-remote server the run uses (--channel), bounded in count and time. The
+the bus the run uses (--channel: the default emb-mesh directory, or a python-can-remote
+server), bounded in count and time. The nodes' acceptance filters keep it out of their
+receive queues (as a CAN controller's hardware filter does); the recorder takes all. The
 lockstep run must keep every cycle: its voltage frames stay identical to the one-process
 closed loop, no frame is lost, nothing crashes, and nothing is left running.
 """
@@ -16,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.bus import close_bus, id_filters, open_bus
-from hil.bus_server import RemoteBusServer
+from hil.bus import BusSpec, close_bus, id_filters, open_bus
+from hil.managed_bus import start_managed_bus
 from hil.busload import bus_load
 from hil.fault_load import Babbler, frames_per_ms_for_load
 from hil.supervisor import Supervisor
@@ -25,21 +27,21 @@ from firmware_model.com_contract import load_contract
 
 
 @pytest.mark.timeout(240)
-def test_lockstep_keeps_every_cycle_under_five_times_the_bus_load(tmp_path: Path) -> None:
+@pytest.mark.parametrize("bus", ["emb-mesh", "remote"])
+def test_lockstep_keeps_every_cycle_under_five_times_the_bus_load(tmp_path: Path, bus: str) -> None:
     nominal = bus_load(load_contract()).total_worst
     per_ms = frames_per_ms_for_load(5 * nominal)
     assert 8 < per_ms < 9
     out = tmp_path / "run.json"
     with Supervisor(tmp_path) as sup:
-        server = RemoteBusServer(sup)
-        server.start()
+        server = start_managed_bus(BusSpec(interface=bus), sup)
         flood_bus = open_bus(server.spec(), can_filters=id_filters([0x7FF]))  # receives nothing
         babbler = Babbler(flood_bus, per_ms=per_ms, max_s=120, max_frames=2_000_000, seed=1)
         babbler.start()
         try:
             run = subprocess.run(
                 [sys.executable, "-m", "hil.cli", "run", "--mode", "lockstep", "--scenario", "paper-fig7",
-                 "--duration", "1", "--channel", server.url, "--json", str(out), "--quiet"],
+                 "--duration", "1", *server.spec().to_argv(), "--json", str(out), "--quiet"],
                 capture_output=True, text=True, timeout=200,
             )
         finally:

@@ -30,3 +30,11 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     assert fig["buses"]["emb-mesh"]["lockstep"] == lock  # the goal: judged on the default bus
     assert set(fig["buses"]) == {"emb-mesh", "remote"} and fig["voltage_frames_identical_across_buses"]
     assert "x its bare round trip" in proc.stdout
+
+
+def test_timer_baseline_runs_the_nodes_clock_for_its_cycles():
+    from hil.benchmarks._timer_baseline import measure
+
+    fig = measure(cycles=50, rt_priority=0, spin_s=3e-4)
+    assert fig["cycles"] + fig["missed_releases"] >= 50 and fig["scheduler"] == "SCHED_OTHER"
+    assert 0 <= fig["jitter_p50_ms"] <= fig["jitter_p99_ms"] <= fig["jitter_max_ms"]
