@@ -122,6 +122,39 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
     return {**_rtt_stats(rtts), "clients": 2 + listeners}
 
 
+def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
+    """Wall time per lockstep cycle of the three nodes' own work, in this process, no
+    bus: ECU (COM, E2E, state machine, fuzzy), corner (plant step, sensors, COM), VCU,
+    each with the python-can message conversion its runner does (ms per cycle)."""
+    from hil.nodes.base import to_frame, to_message
+    from hil.nodes.factory import NODE_FACTORIES
+
+    opts = NodeOptions(scenario, duration_s_override=cycles * 1e-3)
+    corner, ecu, vcu = (NODE_FACTORIES[r](opts) for r in ("plant", "ecu", "vcu"))
+    spent = {"ecu": 0.0, "plant": 0.0, "vcu": 0.0}
+    pending = corner.start() + vcu.start()
+    clock = time.perf_counter
+    for _ in range(cycles):
+        t0 = clock()
+        out = []
+        for frame in pending:
+            out += ecu.on_frame(to_frame(to_message(frame)))
+        t1 = clock()
+        volts = [f for f in out if f.arbitration_id == 0x0A0]
+        pending = []
+        for frame in volts:
+            pending += corner.on_frame(to_frame(to_message(frame)))
+        t2 = clock()
+        for frame in volts:
+            pending += vcu.on_frame(to_frame(to_message(frame)))
+        t3 = clock()
+        spent["ecu"] += t1 - t0
+        spent["plant"] += t2 - t1
+        spent["vcu"] += t3 - t2
+    per = {k: v / cycles * 1e3 for k, v in spent.items()}
+    return {**per, "total": sum(per.values())}
+
+
 def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.Namespace) -> dict:
     """Bare round trip (before, after, with 2 more listeners) and the lockstep loop on a
     fresh ``interface`` bus owned by this run (hil.managed_bus)."""
@@ -145,7 +178,9 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
     cycles = summary["cycles_completed"]
     cycle_ms = result.loop_wall_s / cycles * 1e3
     rtt_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
+    compute = node_compute_ms(args.scenario)
     return {
+        "node_compute_ms_per_cycle": compute,
         "bare_round_trip": {"before": before, "after": after, "median_ms": rtt_ms,
                             "with_2_listeners": loaded},
         "lockstep": {
@@ -223,7 +258,7 @@ def measure(args: argparse.Namespace) -> dict:
 
 
 def _bus_lines(label: str, fig: dict) -> list[str]:
-    rt, ls = fig["bare_round_trip"], fig["lockstep"]
+    rt, ls, c = fig["bare_round_trip"], fig["lockstep"], fig["node_compute_ms_per_cycle"]
     return [
         f"[{label}] bare round trip (2 processes): median {rt['before']['median_ms']:.3f} / "
         f"{rt['after']['median_ms']:.3f} ms (before/after), p99 {rt['before']['p99_ms']:.3f} ms; "
@@ -234,6 +269,9 @@ def _bus_lines(label: str, fig: dict) -> list[str]:
         f"= {ls['cycle_over_round_trip']:.2f} x its bare round trip (goal <= {GOAL_RATIO}: "
         f"{'met' if ls['goal_met'] else 'missed'}); "
         f"{ls['cycle_over_round_trip_4_clients']:.2f} x its 4-client round trip",
+        f"[{label}] of a cycle: the nodes' own work {c['total']:.3f} ms (ECU {c['ecu']:.3f}, "
+        f"corner {c['plant']:.3f}, VCU {c['vcu']:.3f}; in one process, no bus), the bus and "
+        f"the scheduler the other {ls['cycle_ms'] - c['total']:.3f} ms",
     ]
 
 
