@@ -47,6 +47,7 @@ import os
 import select
 import socket
 import struct
+import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -145,6 +146,9 @@ class MeshBus(can.BusABC):
             raise ValueError("emb-mesh needs a channel: a directory shared by the nodes")
         self._dir = Path(str(channel))
         self._peers: dict[int, _Peer] = {}
+        # send (any thread: a Notifier's, send_periodic's) against recv: the peer table
+        # and each peer's send queue change only under this lock; select waits outside it
+        self._lock = threading.RLock()
         self._send_order: list[tuple[int, _Peer]] = []
         self._rx: deque[can.Message] = deque()
         self._held: list[tuple[float, can.Message]] = []  # read, sent after the last cut
@@ -195,32 +199,35 @@ class MeshBus(can.BusABC):
         self._add(sock, _read_filters(path.with_suffix(".filters")))
 
     def _add(self, sock: socket.socket, filters: list[dict] | None = None) -> None:
-        peer = _Peer(sock)
-        peer.filters = filters
-        self._peers[sock.fileno()] = peer
-        self._reorder()
-        peer.write(self._hello, self._max_pending)
+        with self._lock:
+            peer = _Peer(sock)
+            peer.filters = filters
+            self._peers[sock.fileno()] = peer
+            self._reorder()
+            peer.write(self._hello, self._max_pending)
 
     def _accept(self) -> None:
         """Take every node that connected since the last look (never blocks)."""
-        while True:
-            try:
-                sock, _ = self._listener.accept()
-            except (BlockingIOError, InterruptedError):
-                return
-            self._add(sock)
+        with self._lock:
+            while True:
+                try:
+                    sock, _ = self._listener.accept()
+                except (BlockingIOError, InterruptedError):
+                    return
+                self._add(sock)
 
     def _drop(self, fd: int) -> None:
-        peer = self._peers.pop(fd, None)
-        if peer is not None:
-            peer.sock.close()
-            self._reorder()
+        with self._lock:
+            peer = self._peers.pop(fd, None)
+            if peer is not None:
+                peer.sock.close()
+                self._reorder()
 
     def _reorder(self) -> None:
         """Catch-all listeners (loggers, analysers) first, peers with acceptance
         filters (the nodes that answer) after: a frame is in every recorder's socket
         before any node can react to it, so a recorder never holds an answer without
-        the frame that caused it (see ``_read_ready``)."""
+        the frame that caused it (see ``_drain``)."""
         self._send_order = sorted(self._peers.items(), key=lambda item: item[1].filters is not None)
 
     @property
@@ -229,36 +236,38 @@ class MeshBus(can.BusABC):
 
     # --- python-can hooks -----------------------------------------------------------
     def _apply_filters(self, filters: Any) -> None:
-        listed = [dict(f) for f in filters] if filters else None
-        self._hello = encode_hello(listed)
-        # for nodes that join later: they read it before their first frame to us
-        tmp = self._path.with_suffix(".filters-new")
-        tmp.write_text(json.dumps({"filters": listed}))
-        tmp.replace(self._path.with_suffix(".filters"))
-        if self._joined:
-            self._accept()  # nodes that connected but were not taken yet hear it too
-        for fd, peer in list(self._peers.items()):
-            try:
-                peer.write(self._hello, self._max_pending)
-            except OSError:
-                self._drop(fd)
+        with self._lock:
+            listed = [dict(f) for f in filters] if filters else None
+            self._hello = encode_hello(listed)
+            # for nodes that join later: they read it before their first frame to us
+            tmp = self._path.with_suffix(".filters-new")
+            tmp.write_text(json.dumps({"filters": listed}))
+            tmp.replace(self._path.with_suffix(".filters"))
+            if self._joined:
+                self._accept()  # nodes that connected but were not taken yet hear it too
+            for fd, peer in list(self._peers.items()):
+                try:
+                    peer.write(self._hello, self._max_pending)
+                except OSError:
+                    self._drop(fd)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Write ``msg`` to every peer whose filters accept it; never blocks."""
-        self._accept()
-        record = encode_frame(msg, time.monotonic())
-        for fd, peer in self._send_order:
-            if not _matches(peer.filters, msg):
-                continue
-            try:
-                if not peer.write(record, self._max_pending):
-                    self.overrun_frames += 1
-            except OSError:
-                self._drop(fd)
-        if self._own:
-            _, own = _message(record, 0)
-            own.timestamp, own.is_rx = time.time(), False
-            self._rx.append(own)
+        with self._lock:
+            self._accept()
+            record = encode_frame(msg, time.monotonic())
+            for fd, peer in self._send_order:
+                if not _matches(peer.filters, msg):
+                    continue
+                try:
+                    if not peer.write(record, self._max_pending):
+                        self.overrun_frames += 1
+                except OSError:
+                    self._drop(fd)
+            if self._own:
+                _, own = _message(record, 0)
+                own.timestamp, own.is_rx = time.time(), False
+                self._rx.append(own)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self._rx:
@@ -268,12 +277,15 @@ class MeshBus(can.BusABC):
             readable: list[socket.socket] = []
             if not self._held:  # else: re-read at once, the held frames are due
                 wait = None if deadline is None else max(0.0, deadline - time.perf_counter())
-                readers = [self._listener, *(p.sock for p in self._peers.values())]
-                writers = [p.sock for p in self._peers.values() if p.tx]
+                with self._lock:
+                    readers = [self._listener, *(p.sock for p in self._peers.values())]
+                    writers = [p.sock for p in self._peers.values() if p.tx]
                 try:
                     readable, writable, _ = select.select(readers, writers, [], wait)
                 except InterruptedError:
                     writable = []
+                except (OSError, ValueError):  # a socket closed by another thread meanwhile
+                    continue
                 for sock in writable:
                     self._flush(sock.fileno())
                 if self._listener in readable:
@@ -286,13 +298,14 @@ class MeshBus(can.BusABC):
                 return None, False
 
     def _flush(self, fd: int) -> None:
-        peer = self._peers.get(fd)
-        if peer is None:
-            return
-        try:
-            peer.flush()
-        except OSError:
-            self._drop(fd)
+        with self._lock:
+            peer = self._peers.get(fd)
+            if peer is None:
+                return
+            try:
+                peer.flush()
+            except OSError:
+                self._drop(fd)
 
     def _drain(self) -> None:
         """Read every peer and deliver, in send-stamp order, the frames sent before now.
@@ -304,21 +317,22 @@ class MeshBus(can.BusABC):
         delivered with it, sorted; a frame stamped after ``cut_s`` waits for the next
         pass (at once). Each socket alone keeps its sender's order.
         """
-        cut_s = time.monotonic()
-        batch, self._held = self._held, []
-        for fd in list(self._peers):
-            self._read(fd, batch)
-        if not batch:
-            return
-        batch.sort(key=_send_stamp)
-        received_s = time.time()  # one receive stamp per delivery: never decreasing
-        for sent_s, msg in batch:
-            if sent_s > cut_s:
-                self._held.append((sent_s, msg))
-            else:
-                msg.timestamp = received_s
-                self._rx.append(msg)
-                self.rx_frames += 1
+        with self._lock:
+            cut_s = time.monotonic()
+            batch, self._held = self._held, []
+            for fd in list(self._peers):
+                self._read(fd, batch)
+            if not batch:
+                return
+            batch.sort(key=_send_stamp)
+            received_s = time.time()  # one receive stamp per delivery: never decreasing
+            for sent_s, msg in batch:
+                if sent_s > cut_s:
+                    self._held.append((sent_s, msg))
+                else:
+                    msg.timestamp = received_s
+                    self._rx.append(msg)
+                    self.rx_frames += 1
 
     def _read(self, fd: int, batch: list[tuple[float, can.Message]]) -> None:
         peer = self._peers.get(fd)

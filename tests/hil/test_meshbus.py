@@ -210,3 +210,29 @@ def test_a_channel_too_long_for_a_socket_is_a_one_line_input_error(tmp_path):
     spec = BusSpec(interface="emb-mesh", channel=str(tmp_path / ("x" * 120)))
     with pytest.raises(InputError, match="too long"):
         open_bus(spec)
+
+
+def test_send_from_one_thread_while_a_notifier_receives_keeps_every_frame_whole(tmp_path):
+    """python-can's usual pattern: a Notifier thread receives (and so flushes queued
+    bytes) while the main thread sends, into a peer that reads slower than that."""
+    import threading
+
+    got: list[int] = []
+    with MeshBus(tmp_path) as slow, MeshBus(tmp_path, max_pending_frames=100_000) as bus:
+        def read_slowly() -> None:
+            while (m := slow.recv(1.0)) is not None:
+                got.append(int.from_bytes(m.data, "little"))
+                if len(got) % 64 == 0:
+                    time.sleep(0.001)
+
+        reader_thread = threading.Thread(target=read_slowly)
+        reader_thread.start()
+        notifier = can.Notifier(bus, [can.BufferedReader()], timeout=0.001)
+        try:
+            for i in range(30_000):
+                bus.send(_msg(0x123, i.to_bytes(4, "little")))
+        finally:
+            reader_thread.join(60)
+            notifier.stop()
+    assert bus.overrun_frames == 0
+    assert got == list(range(30_000))  # none lost, torn or reordered
