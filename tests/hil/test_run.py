@@ -256,19 +256,22 @@ def test_realtime_run_reports_timing_and_accounts_for_every_frame(tmp_path):
     assert {"voltage_frames_equal_closed_loop", "within_tolerance"} <= set(summary["metrics"])
 
 
-def test_node_alone_joins_an_existing_server(tmp_path):
-    """`emb-hil node plant` against a server started elsewhere; ECU and VCU in the test."""
+@pytest.mark.parametrize("interface", ["emb-mesh", "remote"])
+def test_node_alone_joins_an_existing_bus(tmp_path, interface):
+    """`emb-hil node plant --channel C` on a bus started elsewhere (an emb-mesh
+    directory, a python-can-remote server); ECU and VCU in the test."""
     import threading
 
     from hil.bus import BusSpec, close_bus, id_filters, open_bus
-    from hil.bus_server import RemoteBusServer
+    from hil.managed_bus import start_managed_bus
     from hil.nodes.base import NodeRunner
     from hil.nodes.factory import NODE_FACTORIES, NodeOptions
     from hil.supervisor import Supervisor
 
     opts = NodeOptions(SCENARIO, duration_s_override=0.05)
-    with Supervisor(tmp_path) as sup, RemoteBusServer(sup) as server:
-        spec = BusSpec("remote", channel=server.url)
+    with Supervisor(tmp_path) as sup:
+        server = start_managed_bus(BusSpec(interface), sup)
+        spec = server.spec()
         stop = threading.Event()
         runners = []
         for role in ("ecu", "vcu"):
@@ -280,7 +283,7 @@ def test_node_alone_joins_an_existing_server(tmp_path):
         threads[0].start()  # the ECU listens before the corner starts
         stats = tmp_path / "plant.json"
         plant = subprocess.Popen(
-            [sys.executable, "-m", "hil.cli", "node", "plant", "--channel", server.url,
+            [sys.executable, "-m", "hil.cli", "node", "plant", "--channel", spec.channel,
              "--scenario", SCENARIO, "--duration", "0.05", "--stats", str(stats)],
             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         # the VCU's request of cycle 0 must reach the ECU: start it right away too
@@ -293,6 +296,7 @@ def test_node_alone_joins_an_existing_server(tmp_path):
                 t.join(5)
             for r in runners:
                 close_bus(r.bus)
+            server.stop()
     assert plant.returncode == 0
     plant_stats = json.loads(stats.read_text())
     assert plant_stats["cycles_applied"] == 50
