@@ -7,6 +7,18 @@ packed and unpacked with the bit operations of :class:`~firmware_model.frames.Fr
 
 Receive path of one frame type (an :class:`RxChannel`), per cycle:
 
+0. Receive-rate check (only for channels given a ``burst_frames`` limit B): a leaky
+   bucket in integer task cycles. The allowance starts at B x ``period_cycles``, grows
+   by 1 per cycle up to that cap, and each frame costs ``period_cycles``. A cycle whose
+   frames cost more than the allowance (a babbling node, a flood) -> *none* of this
+   cycle's frames of the identifier is used or E2E-checked (``rate_error``, counted in
+   ``total_rate_errors``), the allowance drops to 0, and the cycle counts as a missed
+   reception slot, exactly like a cycle without a frame. So a sender on its nominal
+   rate may deliver up to B frames in one cycle (jitter, the catch-up after a
+   stall), while anything faster than the nominal rate for more than B frames is
+   cut off: a persistent flood can only age the channel into its timeout, never feed
+   it (a random payload passes CRC and counter window about 1 in 2048 times).
+   B = 1 is the strict rule "more than one frame per period in a cycle -> none used".
 1. Frames of the wrong length are dropped and counted (``length_errors``) before E2E.
 2. Each remaining frame goes through the E2E profile 2 check (:mod:`firmware_model.e2e`).
    When no frame arrived, the check is called with "no new data" once per *missed
@@ -62,6 +74,7 @@ class RxResult:
     length_errors: int  # frames of this type dropped for a wrong DLC this cycle
     cycles_since_valid: int
     timed_out: bool
+    rate_error: bool = False  # receive rate exceeded (see step 0): none of them used
 
     @property
     def valid(self) -> bool:
@@ -69,18 +82,26 @@ class RxResult:
 
     @property
     def invalid_frame(self) -> bool:
-        """A frame arrived but was rejected (E2E error, range or length)."""
-        return self.e2e_error or self.range_error or self.length_errors > 0
+        """A frame arrived but was rejected (E2E error, range, length or receive rate)."""
+        return self.e2e_error or self.range_error or self.length_errors > 0 or self.rate_error
 
 
 class RxChannel:
     """The receive side of one frame type (E2E state, timeout counter)."""
 
-    def __init__(self, layout: FrameLayout, timeout_cycles: int) -> None:
+    def __init__(
+        self, layout: FrameLayout, timeout_cycles: int, burst_frames: int | None = None
+    ) -> None:
         if timeout_cycles < 1:
             raise ValueError(f"{layout.name}: timeout must be >= 1 cycle")
+        if burst_frames is not None and burst_frames < 1:
+            raise ValueError(f"{layout.name}: burst_frames must be >= 1")
         self.layout = layout
         self.period_cycles = max(1, layout.cycle_time_ms // TASK_PERIOD_MS)
+        self.burst_frames = burst_frames  # None: no receive-rate check
+        # receive-rate allowance in task cycles (step 0); its cap
+        self.rate_cap_cycles = 0 if burst_frames is None else burst_frames * self.period_cycles
+        self.rate_allowance_cycles = self.rate_cap_cycles
         self.timeout_cycles = timeout_cycles
         self.checker = P02Checker(e2e_config(layout))
         self.cycles_since_valid = timeout_cycles
@@ -91,6 +112,7 @@ class RxChannel:
         self.total_e2e_errors = 0
         self.total_range_errors = 0
         self.total_length_errors = 0
+        self.total_rate_errors = 0
 
     def cycle(self, payloads: list[bytes]) -> RxResult:
         """Process one task cycle with the payloads of this type that arrived in it."""
@@ -101,7 +123,13 @@ class RxChannel:
         e2e_error = range_error = False
         length_errors = 0
         checked = 0
-        for data in payloads:
+        rate_error = False
+        if self.burst_frames is not None:
+            allowance = min(self.rate_allowance_cycles + 1, self.rate_cap_cycles)
+            cost = len(payloads) * self.period_cycles
+            rate_error = cost > allowance
+            self.rate_allowance_cycles = 0 if rate_error else allowance - cost
+        for data in () if rate_error else payloads:
             if len(data) != dlc:
                 length_errors += 1
                 continue
@@ -134,10 +162,11 @@ class RxChannel:
         self.total_e2e_errors += e2e_error
         self.total_range_errors += range_error
         self.total_length_errors += length_errors
+        self.total_rate_errors += rate_error
         return RxResult(
             layout.name, status, values, len(payloads), e2e_error, range_error,
             length_errors, self.cycles_since_valid,
-            self.cycles_since_valid >= self.timeout_cycles,
+            self.cycles_since_valid >= self.timeout_cycles, rate_error,
         )
 
 
@@ -159,10 +188,22 @@ class Com:
     """The COM layer of one node: receive channels with timeouts, transmit channels."""
 
     def __init__(
-        self, contract: Contract, rx_timeouts: Mapping[str, int], tx: Iterable[str]
+        self,
+        contract: Contract,
+        rx_timeouts: Mapping[str, int],
+        tx: Iterable[str],
+        rx_burst_frames: Mapping[str, int] | None = None,
     ) -> None:
+        """``rx_burst_frames``: per receive frame name, the receive-rate check's burst
+        limit B (module docstring, step 0); frames not named there are not checked."""
         self.contract = contract
-        self.rx = {name: RxChannel(contract.frame(name), t) for name, t in rx_timeouts.items()}
+        limits = dict(rx_burst_frames or {})
+        unknown = set(limits) - set(rx_timeouts)
+        if unknown:
+            raise ValueError(f"rx_burst_frames for frames not received: {sorted(unknown)}")
+        self.rx = {
+            name: RxChannel(contract.frame(name), t, limits.get(name)) for name, t in rx_timeouts.items()
+        }
         self.tx = {name: TxChannel(contract.frame(name)) for name in tx}
         self._rx_by_id = {ch.layout.frame_id: ch for ch in self.rx.values()}
         self.ignored_frames = 0

@@ -9,17 +9,44 @@ State machine (docs/contract.md draws it). Transitions are evaluated once per cy
 in this order, each on the state left by the previous one (so INIT -> READY -> ACTIVE
 can happen in one cycle):
 
-1. READY/ACTIVE/DEGRADED -> FAULT: sensors not healthy, i.e. no valid CORNER_ClampForce
-   for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState for
-   ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT.
-2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive valid ClampForce frames
-   and MotorState healthy.
+1. READY/ACTIVE/DEGRADED -> FAULT: sensors not healthy, i.e. no valid and plausible
+   CORNER_ClampForce for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState
+   for ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT; or
+   the actuator is lost: ``driver_watchdog_fault_frames`` (2) consecutive valid
+   MotorState frames report the driver WATCHDOG while the ECU commands drive; or the
+   force sensor has failed: ``stiffness_fault_checks`` (2) consecutive stiffness
+   checks failed. That failure is *latched* until :meth:`EcuTask.reset` (power
+   cycle): a sensor confirmed wrong is not trusted again because its value happens to
+   match the model for a moment (measured: a sensor stuck at 5 kN during a 10 kN
+   application otherwise cycles FAULT/ACTIVE as the brake creeps open at 0 V).
+   INIT -> FAULT as well when the failure is latched before READY.
+2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive accepted ClampForce
+   frames, MotorState healthy, the last reported driver status not WATCHDOG and no
+   latched force-sensor failure.
 3. INIT -> READY: sensors healthy.
 4. READY -> ACTIVE: brake request qualified.
 5. ACTIVE -> DEGRADED: request not qualified (no valid VCU_BrakeRequest for
    ``request_timeout_cycles``, 30).
 6. DEGRADED -> ACTIVE: request re-qualified (``request_recovery_frames``, 3,
    consecutive valid request frames).
+
+Safety monitors on the inputs (calibration and reasons in ecu_config.py):
+
+* receive rate (COM leaky bucket, :mod:`firmware_model.com` step 0): an input ID
+  faster than its nominal period by more than ``rx_burst_frames`` (3) frames -> none
+  of that cycle's frames is used (COM ``rate_error``; latched as Status_FltForceE2E
+  for the force, as the Invalid flags for MotorState and request);
+* force gradient (:mod:`firmware_model.plausibility`): a COM-valid force sample that
+  moved more than ``force_gradient_max_n_per_cycle`` x cycles since the last accepted
+  sample is rejected (``gradient_errors``, latched as Status_FltForceRange) and counts
+  as a missing sample for the force timeout;
+* actuator lost: see transition 1 (Status_FltDriverWatchdog shows the report);
+* stiffness check (model-based force plausibility), in every cycle with a valid
+  MotorState frame and an accepted force sample: the force the spindle position
+  implies through the brake's stiffness curve
+  (:mod:`firmware_model.stiffness_table`) must be within ``stiffness_tolerance_n`` +
+  model force >> ``stiffness_tolerance_rel_log2`` of the measured force; a failed
+  check is latched as Status_FltForceRange and counted (``stiffness_errors``).
 
 The request is qualified by its first valid frame after start-up; a request timeout
 disqualifies it, and it then needs the recovery run. Outputs per state: INIT, READY and
@@ -52,7 +79,9 @@ from firmware_model.com_contract import (
 )
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.frames import CanFrame
+from firmware_model.plausibility import force_gradient_plausible
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
+from firmware_model.stiffness_table import StiffnessTable, default_table
 
 __all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController", "ECU_INPUTS", "ECU_OUTPUTS"]
 
@@ -78,9 +107,11 @@ class EcuTask:
         controller: RawController,
         config: EcuConfig | None = None,
         contract: Contract | None = None,
+        stiffness: StiffnessTable | None = None,
     ) -> None:
         self.controller = controller
         self.config = config if config is not None else EcuConfig()
+        self.stiffness = stiffness if stiffness is not None else default_table()
         self.contract = contract if contract is not None else load_contract()
         self.contract.require()
         self.reset()
@@ -96,12 +127,22 @@ class EcuTask:
                 VCU_BRAKE_REQUEST: cfg.request_timeout_cycles,
             },
             tx=ECU_OUTPUTS,
+            rx_burst_frames={name: cfg.rx_burst_frames for name in ECU_INPUTS},
         )
         self.cycle = 0
         self.state = EcuState.INIT
-        self.force_raw = 0  # believed clamp force (last valid measurement), 1 N
-        self.force_valid_run = 0  # consecutive cycles with a valid ClampForce frame
+        self.force_raw = 0  # believed clamp force (last accepted measurement), 1 N
+        self.force_valid_run = 0  # consecutive cycles with an accepted ClampForce sample
+        # cycles since the last accepted force sample (0: this cycle); starts timed out
+        self.force_age_cycles = cfg.force_timeout_cycles
+        self._force_reference = False  # a sample was accepted since reset (gradient reference)
+        self.gradient_errors = 0  # COM-valid force samples rejected by the gradient check
         self.driver_status = DriverStatus.INIT
+        self.driver_watchdog_run = 0  # consecutive WATCHDOG reports while commanding drive
+        self.stiffness_fail_run = 0  # consecutive failed stiffness checks
+        self.stiffness_errors = 0  # failed stiffness checks since reset
+        self.force_sensor_failed = False  # latched: stiffness_fault_checks failed in a row
+        self.model_force_raw = 0  # force implied by the last checked spindle position, 1 N
         self.request_last_valid_raw = 0  # last valid VCU request, 1 N
         self.request_in_use_raw = 0  # the request the controller works on, 1 N
         self.request_qualified = False
@@ -139,12 +180,25 @@ class EcuTask:
     def _update_inputs(self, rx: dict[str, RxResult]) -> None:
         cfg = self.config
         force = rx[CORNER_CLAMP_FORCE]
+        accepted = False
         if force.values is not None:
-            self.force_raw = force.values["ClampForce_Measured"]
+            sample_raw = force.values["ClampForce_Measured"]
+            if not self._force_reference or force_gradient_plausible(
+                self.force_raw, sample_raw, self.force_age_cycles + 1, cfg.force_gradient_max_n_per_cycle
+            ):
+                accepted = True
+                self.force_raw = sample_raw
+                self._force_reference = True
+            else:
+                self.gradient_errors = min(self.gradient_errors + 1, _FRAME_CAP)
+                self._latched["Status_FltForceRange"] = 1
+        if accepted:
+            self.force_age_cycles = 0
             self.force_valid_run = min(self.force_valid_run + 1, _FRAME_CAP)
         else:
+            self.force_age_cycles = min(self.force_age_cycles + 1, _FRAME_CAP)
             self.force_valid_run = 0
-        if force.e2e_error or force.length_errors:
+        if force.e2e_error or force.length_errors or force.rate_error:
             self._latched["Status_FltForceE2E"] = 1
         if force.range_error:
             self._latched["Status_FltForceRange"] = 1
@@ -152,8 +206,16 @@ class EcuTask:
         motor = rx[CORNER_MOTOR_STATE]
         if motor.values is not None:
             self.driver_status = DriverStatus(motor.values["MotorState_DriverStatus"])
+            # the report reflects the commands up to the previous cycle: count it only
+            # when the ECU commanded drive then (self.drive_enable is still last cycle's)
+            if self.driver_status == DriverStatus.WATCHDOG and self.drive_enable:
+                self.driver_watchdog_run = min(self.driver_watchdog_run + 1, _FRAME_CAP)
+            else:
+                self.driver_watchdog_run = 0
         if motor.invalid_frame:
             self._latched["Status_FltMotorStateInvalid"] = 1
+        if motor.values is not None and accepted:
+            self._check_stiffness(motor.values["MotorState_SpindlePos"])
 
         req = rx[VCU_BRAKE_REQUEST]
         if req.values is not None:
@@ -171,24 +233,65 @@ class EcuTask:
         elif not self.request_qualified and self.request_valid_run >= self._request_needed_run:
             self.request_qualified = True
 
+    def _check_stiffness(self, spindle_raw: int) -> None:
+        """Measured force (accepted this cycle) against the stiffness curve at the
+        spindle position sampled with it (both frames of corner cycle k)."""
+        cfg = self.config
+        model = self.stiffness.force_raw(spindle_raw)
+        self.model_force_raw = model
+        tolerance = cfg.stiffness_tolerance_n + (model >> cfg.stiffness_tolerance_rel_log2)
+        if -tolerance <= self.force_raw - model <= tolerance:
+            self.stiffness_fail_run = 0
+        else:
+            self.stiffness_fail_run = min(self.stiffness_fail_run + 1, _FRAME_CAP)
+            self.stiffness_errors = min(self.stiffness_errors + 1, _FRAME_CAP)
+            self._latched["Status_FltForceRange"] = 1
+            if self.stiffness_fail_run >= cfg.stiffness_fault_checks:
+                self.force_sensor_failed = True  # latched until reset()
+
+    @property
+    def force_timed_out(self) -> bool:
+        """No accepted (valid and plausible) clamp force for ``force_timeout_cycles``."""
+        return self.force_age_cycles >= self.config.force_timeout_cycles
+
     def sensors_healthy(self) -> bool:
         """Clamp force and motor state fresh, and the corner reports no driver fault."""
         return (
-            not self.rx[CORNER_CLAMP_FORCE].timed_out
+            not self.force_timed_out
             and not self.rx[CORNER_MOTOR_STATE].timed_out
             and self.driver_status != DriverStatus.FAULT
         )
+
+    def actuator_lost(self) -> bool:
+        """The corner's driver reported WATCHDOG in ``driver_watchdog_fault_frames``
+        consecutive valid MotorState frames while the ECU commanded drive."""
+        return self.driver_watchdog_run >= self.config.driver_watchdog_fault_frames
+
+    @property
+    def rate_errors(self) -> dict[str, int]:
+        """Per input frame: cycles whose frames were dropped by the receive-rate check."""
+        return {name: ch.total_rate_errors for name, ch in self._com.rx.items()}
 
     # ------------------------------------------------------------------ state machine
     def _transition(self) -> None:
         cfg = self.config
         healthy = self.sensors_healthy()
         state = self.state
-        if state in (EcuState.READY, EcuState.ACTIVE, EcuState.DEGRADED) and not healthy:
+        if state in (EcuState.READY, EcuState.ACTIVE, EcuState.DEGRADED) and (
+            not healthy or self.actuator_lost() or self.force_sensor_failed
+        ):
             state = EcuState.FAULT
-        elif state == EcuState.FAULT and healthy and self.force_valid_run >= cfg.fault_recovery_frames:
+        elif (
+            state == EcuState.FAULT
+            and healthy
+            and self.force_valid_run >= cfg.fault_recovery_frames
+            and self.driver_status != DriverStatus.WATCHDOG
+            and not self.force_sensor_failed
+        ):
             state = EcuState.READY
-        if state == EcuState.INIT and healthy:
+        if state == EcuState.INIT and self.force_sensor_failed:
+            state = EcuState.FAULT
+        elif state == EcuState.INIT and healthy:
             state = EcuState.READY
         if state == EcuState.READY and self.request_qualified:
             state = EcuState.ACTIVE
@@ -242,7 +345,7 @@ class EcuTask:
         signals = dict(self._latched)
         signals.update(
             Status_EcuState=int(self.state),
-            Status_FltForceTimeout=int(rx[CORNER_CLAMP_FORCE].timed_out),
+            Status_FltForceTimeout=int(self.force_timed_out),
             Status_FltMotorStateTimeout=int(rx[CORNER_MOTOR_STATE].timed_out),
             Status_FltDriverFault=int(self.driver_status == DriverStatus.FAULT),
             Status_FltDriverWatchdog=int(self.driver_status == DriverStatus.WATCHDOG),

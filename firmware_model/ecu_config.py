@@ -1,25 +1,90 @@
-"""Calibration of the ECU task: timeouts, recovery runs and the degraded policy.
+"""Calibration of the ECU task: timeouts, recovery runs, safety monitors, degraded policy.
 
 Every time is counted in 1 ms task cycles (integers); no clock in the ECU.
 
-=============================  =======  ==============================================
-parameter                      default  meaning
-=============================  =======  ==============================================
-force_timeout_cycles             3      cycles without a valid CORNER_ClampForce (1 ms)
-                                        before FAULT; 1..2 cycles: last valid value held
-motor_state_timeout_cycles      30      cycles without a valid CORNER_MotorState
-                                        (10 ms) before FAULT (2 frames lost tolerated)
-request_timeout_cycles          30      cycles without a valid VCU_BrakeRequest (10 ms)
-                                        before ACTIVE -> DEGRADED (2 frames lost tolerated)
-fault_recovery_frames           20      consecutive valid CORNER_ClampForce frames
-                                        (with MotorState healthy) to leave FAULT
-request_recovery_frames          3      consecutive valid VCU_BrakeRequest frames to
-                                        re-qualify the request after a request timeout
-degraded_hold_cycles           200      DEGRADED: hold the last valid request this long
-degraded_release_n_per_cycle    20      then ramp the request down to 0 N at this rate
-                                        (20 N per cycle = 20 kN/s)
-status_period_cycles            10      ECU_Status sent in cycles k with k % 10 == 0
-=============================  =======  ==============================================
+==============================  =======  ==============================================
+parameter                       default  meaning (unit, allowed range)
+==============================  =======  ==============================================
+force_timeout_cycles              3      cycles without a valid *and plausible*
+                                         CORNER_ClampForce (1 ms) before FAULT;
+                                         1..2 cycles: last accepted value held
+motor_state_timeout_cycles       30      cycles without a valid CORNER_MotorState
+                                         (10 ms) before FAULT (2 frames lost tolerated)
+request_timeout_cycles           30      cycles without a valid VCU_BrakeRequest (10 ms)
+                                         before ACTIVE -> DEGRADED (2 frames lost tolerated)
+fault_recovery_frames            20      consecutive accepted CORNER_ClampForce frames
+                                         (with MotorState healthy and the driver not in
+                                         WATCHDOG) to leave FAULT
+request_recovery_frames           3      consecutive valid VCU_BrakeRequest frames to
+                                         re-qualify the request after a request timeout
+degraded_hold_cycles            200      DEGRADED: hold the last valid request this long
+degraded_release_n_per_cycle     20      then ramp the request down to 0 N at this rate
+                                         (20 N per cycle = 20 kN/s)
+status_period_cycles             10      ECU_Status sent in cycles k with k % 10 == 0
+                                         (1..1000)
+rx_burst_frames                   3      receive-rate check on every ECU input (frames,
+                                         1..8): an input ID may run ahead of its
+                                         nominal period by at most this many frames;
+                                         a cycle beyond that -> none of its frames of
+                                         that ID used (COM ``rate_error``, leaky bucket
+                                         of firmware_model/com.py step 0); see below
+driver_watchdog_fault_frames      2      consecutive valid CORNER_MotorState frames
+                                         reporting DriverStatus WATCHDOG while the ECU
+                                         commands drive -> FAULT (frames, 1..10); see below
+force_gradient_max_n_per_cycle  1500     largest plausible clamp-force change per task
+                                         cycle (N/cycle = kN/s, 1..50 000); a step larger
+                                         than this x cycles since the last accepted sample
+                                         rejects the sample; see below
+==============================  =======  ==============================================
+
+Reasons for the safety-monitor values:
+
+* ``rx_burst_frames = 3`` (= ``force_timeout_cycles``): every ECU input is cyclic at
+  1 ms or 10 ms. In realtime mode release jitter puts two legitimate force frames
+  into one cycle now and then, and a stall of the machine shorter than the force
+  timeout is followed by a catch-up burst of up to 3 frames: both are on the nominal
+  rate over the window and are used (newest wins, E2E checks every frame). Measured
+  on this machine: the reference realtime log can/logs/step-realtime.asc (recorded
+  before the rate check existed) replays identically into the ECU with B = 3 but
+  with 45 of 550 output frames different with B = 1 (rate errors in 23 of its 50
+  status windows); 3 fresh realtime ``step`` runs with B = 3: ACTIVE from cycle 10
+  to the end, 499 of 500 force cycles valid, replays identical (with B = 1: 25, 25
+  and 1 differing frames); one earlier B = 1 run went to FAULT for 20 cycles during
+  a ~2 ms bus stall with catch-up bursts. A babbling node on an input ID (issue 7: ~1 in 500 random frames
+  passed CRC-8 and the counter window) exceeds the rate for good: with 3 extra
+  frames per cycle (4 > 3) not one cycle is used; with 1 or 2 extra frames per
+  cycle at most the first 2 cycles are used, then none: the channel times out
+  (FAULT), the flood never feeds it. ``rx_burst_frames = 1`` gives the strict rule.
+* ``driver_watchdog_fault_frames = 2``: a single MotorState sample (every 10 ms) can
+  land in a short watchdog episode that the corner already ends itself (3 lost
+  commands: WATCHDOG at +2, driving again on the 5th valid frame, ~9 cycles); two
+  consecutive reports (>= 10 ms of 0 V while the ECU believes it brakes) are a lost
+  actuator. Worst-case latency from the corner's trip to FAULT: 20 cycles (second
+  report), FAULT on the bus with that cycle's ECU_Status. Only reports received while
+  the ECU commanded drive in the previous cycle count: before the first command the
+  corner reports INIT (plant/corner_com.py), which never counts.
+* ``force_gradient_max_n_per_cycle = 1500``: the plant (plant/data/emb_default.toml)
+  at the voltage limits changes the sampled clamp force by at most +367 N / -521 N
+  per 1 ms (measured: +-24 V bang-bang from the air gap up to 49 kN and back, the
+  paper's Fig. 4 profile at 20 V (+293/-362) and 24 V (+367/-443), every closed-loop
+  scenario (<= 323 N)); tests/firmware_model/test_plausibility.py re-derives this
+  from the plant. Realtime jitter: two accepted samples ``n`` cycles apart can be
+  ``n + 1`` sample periods apart (a late sample, its successor lost, the next on
+  time), so the bound must cover 521 (n + 1) / n, at most 1042 N for n = 1. 1500 N
+  leaves 44 % on top of that (2.9x the plant's 521 N/ms) for parameter spread and
+  sensor noise; a random value is still rejected with ~94 % probability
+  (3000 N window of the 50 000 N range).
+* stiffness check (``firmware_model/stiffness_table.py``, the plant's pad law from
+  plant/data/emb_default.toml as an integer table): on the healthy plant the sampled
+  force differs from the table at the sampled spindle position by at most 16 N
+  (pad damping at full speed + quantisation; +-24 V bang-bang, Fig. 4 at 24 V,
+  square wave at contact) plus the table's 40 N interpolation error. In realtime the
+  MotorState and ClampForce frames of one corner cycle can be processed one cycle
+  apart: up to 521 N more. 1000 N + 12.5 % covers that with margin and tolerates a
+  12.5 % stiffness spread (pad wear or temperature changing the *gap* shifts the
+  curve: a real ECU adapts the contact point; not modelled). A stuck sensor is seen
+  once the real force moved ~1 kN + 12.5 % away from the stuck value; two failed
+  checks in a row (20 ms) so that one transient sample cannot FAULT the brake.
 """
 
 from __future__ import annotations
@@ -27,6 +92,17 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from firmware_model.errors import InputError
+
+#: upper bounds of the parameters that have one (see the table above)
+_MAX = {
+    "status_period_cycles": 1000,
+    "rx_burst_frames": 8,
+    "driver_watchdog_fault_frames": 10,
+    "force_gradient_max_n_per_cycle": 50_000,
+    "stiffness_tolerance_n": 50_000,
+    "stiffness_tolerance_rel_log2": 16,
+    "stiffness_fault_checks": 10,
+}
 
 
 @dataclass(frozen=True)
@@ -41,11 +117,17 @@ class EcuConfig:
     degraded_hold_cycles: int = 200
     degraded_release_n_per_cycle: int = 20
     status_period_cycles: int = 10
+    rx_burst_frames: int = 3
+    driver_watchdog_fault_frames: int = 2
+    force_gradient_max_n_per_cycle: int = 1500
+    stiffness_tolerance_n: int = 1000
+    stiffness_tolerance_rel_log2: int = 3
+    stiffness_fault_checks: int = 2
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InputError(f"EcuConfig.{f.name}: positive integer expected, got {value!r}")
-        if self.status_period_cycles > 1000:
-            raise InputError("EcuConfig.status_period_cycles: at most 1000 cycles")
+            if f.name in _MAX and value > _MAX[f.name]:
+                raise InputError(f"EcuConfig.{f.name}: at most {_MAX[f.name]}, got {value!r}")

@@ -228,8 +228,9 @@ class Reaction:
     e2e_errors: int  # cycles in which the receiver flagged an invalid frame
     max_force_dev_n: float  # largest |F - F_nominal| over the run after injection, N
     final_state: str
-    belief_error_cycles: int = 0  # cycles the ECU used a force > 500 N off what was sent
+    belief_error_cycles: int = 0  # cycles the controlling ECU used a force > 500 N off what was sent
     max_belief_error_n: float = 0.0  # largest |believed - sent| clamp force after injection, N
+    # (both count only ACTIVE / DEGRADED cycles: in FAULT the ECU drives 0 V)
 
     def row(self) -> dict[str, object]:
         return self.__dict__.copy()
@@ -282,7 +283,10 @@ def measure_reaction(
     dev = 0.0
     if nominal is not None:
         dev = float(np.max(np.abs(trace.clamp_force_n[k0:] - nominal.clamp_force_n[k0:])))
-    belief = np.abs(trace.ecu_force_raw[k0:] - trace.sent_force_raw[k0:])
+    # only cycles in which the ECU controls (ACTIVE, DEGRADED): in FAULT it drives 0 V
+    # and the force it holds is used for nothing
+    in_control = np.isin(trace.ecu_state[k0:], (EcuState.ACTIVE.value, EcuState.DEGRADED.value))
+    belief = np.abs(trace.ecu_force_raw[k0:] - trace.sent_force_raw[k0:]) * in_control
     return Reaction(
         spec, frame, k0, detect, reaction, reported, degraded, recovered, affected, e2e, dev,
         EcuState(int(trace.ecu_state[-1])).name,

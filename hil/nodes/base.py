@@ -78,6 +78,7 @@ def count_rx_checks(counter: Counter[str], rx: RxResult) -> None:
     counter["length_errors"] += rx.length_errors
     counter["timed_out_cycles"] += int(rx.timed_out)
     counter["valid_frames"] += int(rx.valid)
+    counter["rate_errors"] += int(rx.rate_error)
 
 
 class NodeRunner:

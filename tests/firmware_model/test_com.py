@@ -60,6 +60,69 @@ def test_two_frames_in_one_cycle_newest_wins() -> None:
     assert r.frames == 2 and r.status == S.OK and r.values["ClampForce_Measured"] == 2
 
 
+def test_rate_check_drops_every_frame_of_a_cycle_beyond_the_burst_unchecked() -> None:
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=1), force_tx()
+    assert rx.cycle([tx.frame({"ClampForce_Measured": 5}).data]).valid
+    r = rx.cycle([tx.frame({"ClampForce_Measured": 1}).data, tx.frame({"ClampForce_Measured": 2}).data])
+    assert (r.frames, r.rate_error, r.valid, r.invalid_frame, r.e2e_error) == (2, True, False, True, False)
+    assert r.status == S.NONEWDATA and r.cycles_since_valid == 1  # a missed slot, no E2E check
+    assert rx.total_rate_errors == 1 and rx.last_values["ClampForce_Measured"] == 5
+    # the two unchecked frames count as lost: the next one is accepted (delta 3)
+    r = rx.cycle([tx.frame({"ClampForce_Measured": 3}).data])
+    assert r.status == S.OKSOMELOST and r.values["ClampForce_Measured"] == 3 and not r.rate_error
+
+
+def test_rate_check_allows_a_catch_up_burst_on_the_nominal_rate() -> None:
+    """B = 3: after a 2-cycle stall the 3 delayed frames arrive together: all checked,
+    the newest used; a sender faster than its period is cut off after B extra frames."""
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=3), force_tx()
+    for _ in range(5):
+        assert rx.cycle([tx.frame({}).data]).valid
+    assert not rx.cycle([]).valid and not rx.cycle([]).valid
+    r = rx.cycle([tx.frame({"ClampForce_Measured": v}).data for v in (1, 2, 3)])
+    assert r.valid and not r.rate_error and r.values["ClampForce_Measured"] == 3 and r.status == S.OK
+    # the burst used the slack: a frame ahead of the period now is cut off at once
+    assert rx.cycle([tx.frame({}).data, tx.frame({}).data]).rate_error
+    # a babbler adding one frame per cycle to a channel on its nominal rate
+    rx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=3)
+    for _ in range(5):
+        assert rx.cycle([tx.frame({}).data]).valid
+    results = [rx.cycle([tx.frame({}).data, tx.frame({}).data]) for _ in range(6)]
+    assert [x.rate_error for x in results] == [False, False, True, True, True, True]
+    # 4 frames in one cycle exceed B = 3 at once
+    rx2 = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=3)
+    assert rx2.cycle([tx.frame({}).data] * 4).rate_error
+    # wrong-length frames count too (a flood is a flood)
+    rx3 = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=1)
+    r = rx3.cycle([tx.frame({}).data, b"\x00"])
+    assert r.rate_error and r.length_errors == 0 and not r.valid
+    with pytest.raises(ValueError, match="burst_frames"):
+        RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=0)
+
+
+def test_rate_check_of_a_10_ms_frame_counts_in_its_period() -> None:
+    rx = RxChannel(CONTRACT.frame("VCU_BrakeRequest"), 30, burst_frames=1)
+    tx = TxChannel(CONTRACT.frame("VCU_BrakeRequest"))
+    assert rx.cycle([tx.frame({}).data]).valid
+    for _ in range(8):
+        rx.cycle([])
+    assert rx.cycle([tx.frame({}).data]).rate_error  # 9 cycles after the last: too early
+    for _ in range(9):
+        rx.cycle([])
+    assert not rx.cycle([tx.frame({}).data]).rate_error  # on its 10 ms period again
+
+
+def test_com_rate_checks_only_the_named_channels() -> None:
+    com = Com(CONTRACT, {"CORNER_ClampForce": 3, "VCU_BrakeRequest": 30}, [],
+              rx_burst_frames={"CORNER_ClampForce": 1})
+    assert com.rx["VCU_BrakeRequest"].burst_frames is None
+    f = force_tx()
+    out = com.receive([f.frame({}), f.frame({})])
+    assert out["CORNER_ClampForce"].rate_error
+    with pytest.raises(ValueError, match="ECU_VoltageCmd"):
+        Com(CONTRACT, {"CORNER_ClampForce": 3}, [], rx_burst_frames={"ECU_VoltageCmd": 1})
+
+
 def test_range_error_makes_the_frame_invalid() -> None:
     rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3), force_tx()
     r = rx.cycle([tx.frame({"ClampForce_Measured": 50_001}).data])

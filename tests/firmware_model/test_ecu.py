@@ -11,10 +11,18 @@ from firmware_model.ecu import EcuTask
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
+from firmware_model.stiffness_table import default_table
 
 DB = cantools.database.load_file(DEFAULT_DBC_PATH, strict=True)
 CONTRACT = load_contract()
 CFG = EcuConfig()
+TABLE = default_table()
+
+
+def spindle_raw_for(force_n: int) -> int:
+    """A spindle position (0.1 um) consistent with force_n through the stiffness table."""
+    target = min(force_n, TABLE.values[-1])
+    return next(z for z in range(TABLE.origin_raw, TABLE.end_raw + 1) if TABLE.force_raw(z) >= target)
 
 
 class PController:
@@ -51,7 +59,8 @@ class Bench:
         if force:
             out.append(self.senders.transmit("CORNER_ClampForce", {"ClampForce_Measured": self.force_n}))
         if motor and k % 10 == 0:
-            out.append(self.senders.transmit("CORNER_MotorState", {"MotorState_DriverStatus": int(self.driver)}))
+            out.append(self.senders.transmit("CORNER_MotorState", {
+                "MotorState_DriverStatus": int(self.driver), "MotorState_SpindlePos": spindle_raw_for(self.force_n)}))
         if request and k % 10 == 0:
             out.append(self.senders.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": self.request_n}))
         by_id = {"CORNER_ClampForce": 0xB0, "CORNER_MotorState": 0xC0, "VCU_BrakeRequest": 0x100}
@@ -117,7 +126,7 @@ def test_ready_to_active_when_the_request_arrives() -> None:
 
 
 def test_output_saturated_to_24_volt() -> None:
-    b = Bench()
+    b = Bench(config=EcuConfig(force_gradient_max_n_per_cycle=50_000))  # 0 -> 40 kN in one step
     b.request_n = 40_000
     b.run(10)
     assert b.volts_raw == 2400 and b.ecu.saturation_count == 10
@@ -198,12 +207,13 @@ def test_active_to_fault_when_the_driver_reports_fault() -> None:
     assert b.status["Status_FltDriverFault"] == 1 and b.volts_raw == 0
 
 
-def test_driver_watchdog_is_reported_but_not_a_fault() -> None:
+def test_one_driver_watchdog_report_is_flagged_but_not_a_fault() -> None:
+    """FAULT needs driver_watchdog_fault_frames (2) reports: test_ecu_safety.py."""
     b = Bench()
     b.to_active()
     b.driver = DriverStatus.WATCHDOG
     assert b.cycle() == EcuState.ACTIVE
-    assert b.status["Status_FltDriverWatchdog"] == 1
+    assert b.status["Status_FltDriverWatchdog"] == 1 and b.ecu.driver_watchdog_run == 1
 
 
 def test_ready_to_fault() -> None:
@@ -343,11 +353,22 @@ def test_wrong_dlc_is_invalid() -> None:
     assert b.ecu.state == EcuState.FAULT
 
 
-@pytest.mark.parametrize("field", ["force_timeout_cycles", "degraded_hold_cycles", "status_period_cycles"])
+@pytest.mark.parametrize("field", ["force_timeout_cycles", "degraded_hold_cycles", "status_period_cycles",
+                                   "rx_burst_frames", "driver_watchdog_fault_frames",
+                                   "force_gradient_max_n_per_cycle"])
 @pytest.mark.parametrize("value", [0, -1, 2.5, True])
 def test_bad_config_is_input_error(field: str, value: object) -> None:
     with pytest.raises(InputError, match=field):
         EcuConfig(**{field: value})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("field", "limit"), [("status_period_cycles", 1000), ("rx_burst_frames", 8),
+                                              ("driver_watchdog_fault_frames", 10),
+                                              ("force_gradient_max_n_per_cycle", 50_000)])
+def test_config_upper_bounds(field: str, limit: int) -> None:
+    assert getattr(EcuConfig(**{field: limit}), field) == limit
+    with pytest.raises(InputError, match=f"{field}: at most {limit}"):
+        EcuConfig(**{field: limit + 1})
 
 
 def test_ecu_task_path_has_no_float() -> None:

@@ -105,6 +105,11 @@ def test_voltage_command_loss_trips_the_corner_watchdog(nominal) -> None:  # noq
         assert (tr.corner_voltage_raw[k:] == 0).all()
         assert (tr.corner_driver_status[k:] == DriverStatus.WATCHDOG).all()
         assert r.reported_cycles is not None  # the ECU reports the watchdog flag
+        # and the ECU knows it has lost its actuator: FAULT after the corner's
+        # WATCHDOG came in `driver_watchdog_fault_frames` MotorState frames in a row
+        fault_at = int(np.flatnonzero(tr.ecu_state[400:] == EcuState.FAULT)[0])
+        assert fault_at == 10 * ECU.driver_watchdog_fault_frames, spec
+        assert (tr.ecu_state[400 + fault_at :] == EcuState.FAULT).all()
 
 
 def test_motor_state_and_request_timeouts_count_from_the_last_valid_frame(nominal) -> None:  # noqa: ANN001
@@ -119,12 +124,37 @@ def test_motor_state_and_request_timeouts_count_from_the_last_valid_frame(nomina
     assert tr.clamp_force_n[-1] < tr.clamp_force_n[hold_end - 1]  # then released
 
 
-def test_stuck_sensor_is_not_detected_by_e2e_and_overclamps(nominal) -> None:  # noqa: ANN001
-    """A documented gap: a stuck value with a valid CRC passes E2E; only a
-    plausibility check could see it."""
+def test_a_sensor_stuck_far_from_the_force_is_caught_by_the_gradient_check(nominal) -> None:  # noqa: ANN001
+    """Stuck at 5 kN while 10 kN is applied: a 5 kN step in one cycle is more than the
+    brake can do (EcuConfig.force_step_max_n per cycle): the sample is not used, the
+    channel times out -> FAULT and 0 V; latched, so the brake opens and stays open."""
     r, tr = react("stuck@CORNER_ClampForce:start=400,value=5000", nominal)
-    assert r.detect_cycles is None and r.e2e_errors == 0
-    assert tr.clamp_force_n[-1] > 20_000
+    assert r.e2e_errors == 0  # E2E cannot see it: the frames are well-formed
+    assert r.reaction_cycles == FORCE_TIMEOUT - 1 and r.final_state == "FAULT"
+    assert r.belief_error_cycles == 0  # the wrong value never drove the motor
+    assert tr.clamp_force_n[-1] < 10_000
+
+
+@pytest.mark.parametrize("value", [9_000, 11_000])
+def test_a_sensor_stuck_near_the_force_is_caught_by_the_stiffness_check(nominal, value: int) -> None:  # noqa: ANN001
+    """Stuck 1 kN off: plausible as a step, but the spindle position (MotorState, every
+    10 cycles) says otherwise once the brake moves: FAULT after two failed checks."""
+    r, tr = react(f"stuck@CORNER_ClampForce:start=400,value={value}", nominal)
+    assert r.e2e_errors == 0
+    assert r.reaction_cycles is not None and r.reaction_cycles <= 2 * 10 * 2
+    assert r.final_state == "FAULT"
+    k = 400 + r.reaction_cycles
+    assert (tr.ecu_voltage_raw[k:] == 0).all() and (tr.ecu_drive_enable[k:] == 0).all()
+
+
+def test_a_babbler_on_the_force_id_never_feeds_the_controller(nominal) -> None:  # noqa: ANN001
+    """Random frames on CORNER_ClampForce beside the real ones: the receive-rate check
+    uses no frame of an over-full cycle, so the channel times out (FAULT, 0 V) instead of
+    passing the ~1/500 random frames that pass CRC and counter."""
+    spec = "seed=5; babble@CORNER_ClampForce:start=400,id=0x0B0,n=3,dlc=4,max=30000,s=100"
+    r, _ = react(spec, nominal)
+    assert r.reaction_cycles is not None and r.reaction_cycles <= FORCE_TIMEOUT
+    assert r.belief_error_cycles == 0 and r.final_state == "FAULT"
 
 
 def test_unrelated_frames_at_five_times_the_bus_load_change_nothing(nominal) -> None:  # noqa: ANN001

@@ -139,6 +139,17 @@ def test_bad_config() -> None:
         CornerComConfig(watchdog_cycles=0)
 
 
+from plant.params import load_params  # noqa: E402
+
+_PARAMS = load_params()
+
+
+def _spindle_m(force_n: float) -> float:
+    """Spindle position of the toy plant consistent with its force (the pad law, eq 13):
+    the ECU's stiffness check compares the two."""
+    return _PARAMS.pad_gap_m + force_n / _PARAMS.pad_n_per_m
+
+
 class PController:
     def step(self, force_error_raw: int) -> int:
         return (3 * force_error_raw) // 8
@@ -150,7 +161,7 @@ def test_closed_loop_with_the_ecu_and_a_lost_ecu() -> None:
     ecu, cc, vcu = EcuTask(PController()), CornerCom(), Com(CONTRACT, {}, ["VCU_BrakeRequest"])
     force = 0.0
     for k in range(100):
-        rx = cc.transmit(Readings(clamp_force_n=force))
+        rx = cc.transmit(Readings(clamp_force_n=force, spindle_position_m=_spindle_m(force)))
         if k % 10 == 0:
             rx.append(vcu.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": 6000}))
         v = cc.receive(ecu.step(rx))
@@ -163,7 +174,7 @@ def test_closed_loop_with_the_ecu_and_a_lost_ecu() -> None:
     cc.receive([])
     states = []
     for k in range(100, 111):
-        rx = cc.transmit(Readings(clamp_force_n=force))
+        rx = cc.transmit(Readings(clamp_force_n=force, spindle_position_m=_spindle_m(force)))
         ecu.step(rx)
         states.append(ecu.state)
     assert states[0] == EcuState.FAULT  # MotorState of cycle 100 reports FAULT
