@@ -34,19 +34,20 @@ Safety monitors on the inputs (calibration and reasons in ecu_config.py):
 
 * receive rate (COM leaky bucket, :mod:`firmware_model.com` step 0): an input ID
   faster than its nominal period by more than ``rx_burst_frames`` (3) frames -> none
-  of that cycle's frames is used (COM ``rate_error``; latched as Status_FltForceE2E
+  of that cycle's frames is used (COM ``rate_error``; latched as Status_FltForceRate
   for the force, as the Invalid flags for MotorState and request);
 * force gradient (:mod:`firmware_model.plausibility`): a COM-valid force sample that
   moved more than ``force_gradient_max_n_per_cycle`` x cycles since the last accepted
-  sample is rejected (``gradient_errors``, latched as Status_FltForceRange) and counts
+  sample is rejected (``gradient_errors``, latched as Status_FltForcePlausibility) and counts
   as a missing sample for the force timeout;
-* actuator lost: see transition 1 (Status_FltDriverWatchdog shows the report);
+* actuator lost: see transition 1 (Status_FltDriverWatchdog shows the report,
+  Status_FltActuatorLost the confirmed loss);
 * stiffness check (model-based force plausibility), in every cycle with a valid
   MotorState frame and an accepted force sample: the force the spindle position
   implies through the brake's stiffness curve
   (:mod:`firmware_model.stiffness_table`) must be within ``stiffness_tolerance_n`` +
   model force >> ``stiffness_tolerance_rel_log2`` of the measured force; a failed
-  check is latched as Status_FltForceRange and counted (``stiffness_errors``).
+  check is latched as Status_FltForcePlausibility and counted (``stiffness_errors``).
 
 The request is qualified by its first valid frame after start-up; a request timeout
 disqualifies it, and it then needs the recovery run. Outputs per state: INIT, READY and
@@ -191,15 +192,17 @@ class EcuTask:
                 self._force_reference = True
             else:
                 self.gradient_errors = min(self.gradient_errors + 1, _FRAME_CAP)
-                self._latched["Status_FltForceRange"] = 1
+                self._latched["Status_FltForcePlausibility"] = 1
         if accepted:
             self.force_age_cycles = 0
             self.force_valid_run = min(self.force_valid_run + 1, _FRAME_CAP)
         else:
             self.force_age_cycles = min(self.force_age_cycles + 1, _FRAME_CAP)
             self.force_valid_run = 0
-        if force.e2e_error or force.length_errors or force.rate_error:
+        if force.e2e_error or force.length_errors:
             self._latched["Status_FltForceE2E"] = 1
+        if force.rate_error:
+            self._latched["Status_FltForceRate"] = 1
         if force.range_error:
             self._latched["Status_FltForceRange"] = 1
 
@@ -245,7 +248,7 @@ class EcuTask:
         else:
             self.stiffness_fail_run = min(self.stiffness_fail_run + 1, _FRAME_CAP)
             self.stiffness_errors = min(self.stiffness_errors + 1, _FRAME_CAP)
-            self._latched["Status_FltForceRange"] = 1
+            self._latched["Status_FltForcePlausibility"] = 1
             if self.stiffness_fail_run >= cfg.stiffness_fault_checks:
                 self.force_sensor_failed = True  # latched until reset()
 
@@ -337,6 +340,8 @@ class EcuTask:
             "Status_FltMotorStateInvalid": 0,
             "Status_FltRequestInvalid": 0,
             "Status_VoltageSaturated": 0,
+            "Status_FltForceRate": 0,
+            "Status_FltForcePlausibility": 0,
         }
 
     def status_signals(self) -> dict[str, int]:
@@ -349,6 +354,7 @@ class EcuTask:
             Status_FltMotorStateTimeout=int(rx[CORNER_MOTOR_STATE].timed_out),
             Status_FltDriverFault=int(self.driver_status == DriverStatus.FAULT),
             Status_FltDriverWatchdog=int(self.driver_status == DriverStatus.WATCHDOG),
+            Status_FltActuatorLost=int(self.actuator_lost()),
             Status_FltRequestTimeout=int(rx[VCU_BRAKE_REQUEST].timed_out),
             Status_ClampForce=min(self.force_raw, CLAMP_FORCE.valid_max),
             Status_ForceRequest=min(self.request_in_use_raw, CLAMP_FORCE.valid_max),

@@ -107,6 +107,7 @@ def test_consecutive_watchdog_reports_while_driving_give_fault_and_zero_volt() -
     assert states[:-1] == [EcuState.ACTIVE] * (len(states) - 1)
     assert states[-1] == EcuState.FAULT and safe_output(rig)  # in the cycle of the N-th report
     assert rig.status["Status_EcuState"] == EcuState.FAULT and rig.status["Status_FltDriverWatchdog"] == 1
+    assert rig.status["Status_FltActuatorLost"] == 1
     assert rig.ecu.sensors_healthy() and rig.ecu.actuator_lost()
 
 
@@ -244,13 +245,17 @@ def test_a_sender_running_ahead_of_its_period_is_cut_off() -> None:
     rig.to_active()
     rig.run(5)
     held = rig.ecu.force_raw
-    states = [rig.step([rig.force_frame(held + 10 * k), rig.force_frame(held + 10 * k + 5)]) for k in range(6)]
+    states, reports = [], []
+    for k in range(6):
+        states.append(rig.step([rig.force_frame(held + 10 * k), rig.force_frame(held + 10 * k + 5)]))
+        reports.append(dict(rig.status))
     # B = 3: the first 2 double cycles are on the allowance, then none is used
     assert rig.ecu.rx["CORNER_ClampForce"].rate_error
     assert rig.ecu.rate_errors["CORNER_ClampForce"] == 6 - (CFG.rx_burst_frames - 1)
     assert states[-1] == EcuState.FAULT and safe_output(rig)
     rig.to_next_report()
-    assert rig.status["Status_FltForceE2E"] == 1
+    reports.append(dict(rig.status))
+    assert any(r["Status_FltForceRate"] for r in reports)  # its own flag on the bus
 
 
 def test_strict_rule_with_one_frame_burst() -> None:
@@ -308,7 +313,8 @@ def test_force_step_above_the_gradient_bound_is_rejected_at_the_bound_accepted()
     rig.step()
     assert rig.ecu.force_raw == base + 2 * STEP + 1 and rig.ecu.gradient_errors == 1
     rig.to_next_report()
-    assert rig.status["Status_FltForceRange"] == 1 and rig.ecu.state == EcuState.ACTIVE
+    assert rig.status["Status_FltForcePlausibility"] == 1 and rig.ecu.state == EcuState.ACTIVE
+    assert rig.status["Status_FltForceRange"] == 0  # the frame itself was in range
 
 
 def test_downward_steps_are_bounded_too() -> None:
@@ -376,7 +382,7 @@ def test_stuck_force_against_a_moving_spindle_faults_at_the_nth_check_and_is_lat
     rig.spindle_raw = spindle_raw_for(10_000 + tol + 100)
     for _ in range(CFG.stiffness_fault_checks - 1):
         assert rig.to_next_report()[-1] == EcuState.ACTIVE
-        assert rig.status["Status_FltForceRange"] == 1
+        assert rig.status["Status_FltForcePlausibility"] == 1
     assert rig.to_next_report()[-1] == EcuState.FAULT and safe_output(rig)
     assert rig.ecu.force_sensor_failed and rig.ecu.stiffness_errors == CFG.stiffness_fault_checks
     # consistent again (e.g. the stuck value matches as the brake creeps): stays FAULT
