@@ -59,17 +59,24 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("force frames jitter 0..3 ms", "seed=4; delay@CORNER_ClampForce:start=400,jitter=3",
                "reordering -> E2E sequence errors"),
     Experiment("babbler on the force ID", "seed=5; babble@CORNER_ClampForce:start=400,id=0x0B0,n=3,dlc=4,max=600",
-               "garbage rejected by E2E; real frames still used"),
+               "receive-rate check: no frame of an over-full cycle used, so no garbage ever "
+               "reaches the controller; the channel times out -> FAULT + 0 V"),
     Experiment("force sensor stuck at 5 kN", "stuck@CORNER_ClampForce:start=400,value=5000",
-               "NOT detectable by E2E (valid CRC); needs plausibility"),
+               "valid CRC, so E2E cannot see it; the gradient check rejects the 5 kN jump -> "
+               "FAULT + 0 V, latched"),
+    Experiment("force sensor stuck at 11 kN (1 kN off)", "stuck@CORNER_ClampForce:start=400,value=11000",
+               "plausible as a step; the stiffness check (force vs spindle position, every "
+               "10 cycles) fails twice -> FAULT + 0 V, latched"),
     Experiment("motor state silent", "drop@CORNER_MotorState:start=40",
                "FAULT + 0 V at the 30-cycle motor-state timeout"),
     Experiment("brake request silent", "drop@VCU_BrakeRequest:start=40",
                "DEGRADED at the 30-cycle request timeout; hold 200 cycles, then ramp"),
     Experiment("voltage command lost", "drop@ECU_VoltageCmd:start=400",
-               "corner driver watchdog: 0 V within 3 cycles"),
+               "corner driver watchdog: 0 V within 3 cycles; the ECU sees WATCHDOG in 2 "
+               "MotorState frames -> FAULT (actuator lost) at +20"),
     Experiment("voltage command corrupted", "seed=6; flip@ECU_VoltageCmd:start=400",
-               "corner rejects (WRONGCRC), watchdog 0 V within 3 cycles"),
+               "corner rejects (WRONGCRC), watchdog 0 V within 3 cycles; ECU FAULT (actuator "
+               "lost) at +20"),
     Experiment("unrelated frames, 5.4x bus load", "seed=7; babble@CORNER_ClampForce:id=0x7F0,n=9,dlc=8,max=100000,s=10",
                "no effect: lockstep voltages identical to the fault-free run"),
 )
@@ -144,13 +151,15 @@ def markdown_table(rows: list[tuple[Experiment, Reaction, bool]]) -> str:
     """The reaction table of docs/reliability.md."""
     lines = [
         "| fault | frames affected | detected after | safe state after | reported (ECU_Status) after "
-        "| degraded after | recovered after | max force deviation | design promise | reproduce |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| degraded after | recovered after | max force deviation | cycles on a wrong force "
+        "| design promise | reproduce |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for exp, r, _same in rows:
         lines.append(
             f"| {exp.name} | {r.frames_affected} | {_cyc(r.detect_cycles)} | {_cyc(r.reaction_cycles)} "
             f"| {_cyc(r.reported_cycles)} | {_cyc(r.degraded_cycles)} | {_cyc(r.recovered_cycles)} "
-            f"| {r.max_force_dev_n:.0f} N | {exp.expect} | `emb-hil faults loop --fault \"{exp.spec}\"` |"
+            f"| {r.max_force_dev_n:.0f} N | {r.belief_error_cycles} | {exp.expect} "
+            f"| `emb-hil faults loop --fault \"{exp.spec}\"` |"
         )
     return "\n".join(lines)
