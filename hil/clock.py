@@ -50,6 +50,9 @@ def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[min(rank, len(sorted_values)) - 1]
 
 
+OVERRUN_LOG = 50  # overrun release times kept per task (the count is always complete)
+
+
 @dataclass
 class PeriodStats:
     """Timing of a periodic task: jitter, release latency, overruns (seconds)."""
@@ -60,6 +63,7 @@ class PeriodStats:
     overruns: int = 0
     cycles: int = 0
     max_exec_s: float = 0.0
+    overrun_releases_s: list[float] = field(default_factory=list)  # first OVERRUN_LOG of them
 
     def record(self, release_s: float, start_s: float, end_s: float) -> None:
         """One cycle released at ``release_s`` ran from ``start_s`` to ``end_s``."""
@@ -69,6 +73,8 @@ class PeriodStats:
         self.max_exec_s = max(self.max_exec_s, end_s - start_s)
         if end_s > release_s + self.period_s:
             self.overruns += 1
+            if len(self.overrun_releases_s) < OVERRUN_LOG:
+                self.overrun_releases_s.append(release_s)
 
     def jitters_s(self) -> list[float]:
         s = self.starts_s
@@ -89,6 +95,9 @@ class PeriodStats:
             "latency_max_ms": (lat[-1] if lat else 0.0) * 1e3,
             "max_exec_ms": self.max_exec_s * 1e3,
             "overruns": self.overruns,
+            # on the machine's monotonic clock (perf_counter, shared by the processes of a
+            # run): lets overruns of different nodes be matched in time
+            "overrun_releases_s": list(self.overrun_releases_s),
         }
 
 

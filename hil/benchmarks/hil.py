@@ -197,6 +197,11 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
     }
 
 
+def coincident(a_s: list[float], b_s: list[float], window_s: float) -> int:
+    """How many of the times ``a_s`` have one of ``b_s`` within ``window_s``."""
+    return sum(1 for a in a_s if any(abs(a - b) <= window_s for b in b_s))
+
+
 def timer_baseline(args: argparse.Namespace) -> dict:
     """The bare 1 kHz task (hil.benchmarks._timer_baseline) in a child process, with
     the realtime nodes' waiter, priority and spin, for ``--realtime-duration`` s."""
@@ -253,6 +258,9 @@ def measure(args: argparse.Namespace) -> dict:
                 "max_abs_force_diff_n", "delta_bus_minus_closed_loop", "within_tolerance",
                 "tolerance_violations")},
             "fault_episodes": sum(1 for s in summary["ecu_state_history"] if s["state"] == "FAULT"),
+            "ecu_overruns_with_a_corner_overrun_within_5_ms": coincident(
+                ecu.get("overrun_releases_s", []),
+                summary["timing"].get("plant", {}).get("overrun_releases_s", []), 5e-3),
         }
     return out
 
@@ -297,7 +305,8 @@ def report_lines(fig: dict) -> list[str]:
             lines.append(
                 f"realtime {r['duration_s']:.0f} s ({r['scheduler']}): ECU jitter p50 "
                 f"{e['jitter_p50_ms']:.3f} p99 {e['jitter_p99_ms']:.3f} max {e['jitter_max_ms']:.3f} ms, "
-                f"overruns {e['overruns']}, missed releases {e['missed_releases']} of {e['cycles']} "
+                f"overruns {e['overruns']} ({r['ecu_overruns_with_a_corner_overrun_within_5_ms']} "
+                f"within 5 ms of a corner overrun), missed releases {e['missed_releases']} of {e['cycles']} "
                 f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
             )
         v = r["vs_closed_loop"]
