@@ -249,7 +249,7 @@ def test_realtime_run_reports_timing_and_accounts_for_every_frame(tmp_path):
     assert {"overruns", "missed_releases", "latency_p99_ms"} <= set(ecu)
     assert summary["timing"]["plant"]["cycles"] == 301  # 300 sends + the last voltage applied
     for key, f in summary["frames"].items():
-        # python-can-remote loses nothing: the monitor and every receiver saw all sent frames
+        # the bus loses nothing: the monitor and every receiver saw all sent frames
         assert f["on_bus"] == f["sent"], key
         assert all(n == 0 for n in f["lost"].values()), key
     assert summary["metrics"]["closed_loop"] is not None
