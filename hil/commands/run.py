@@ -91,8 +91,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         write_json(summary, args.json)
     if args.plot is not None and result.monitor.voltage_count:
+        # a bus the run made for itself has a throw-away channel: name the interface only
+        bus_label = cfg.bus.interface if cfg.bus.needs_managed_bus else summary["bus"]
         plot(result.monitor, cfg.options, args.plot,
-             f"emb-hil run {cfg.options.scenario} ({cfg.mode}, {summary['bus']})")
+             f"emb-hil run {cfg.options.scenario} ({cfg.mode}, {bus_label} bus)")
     stream = sys.stdout if result.error is None else sys.stderr
     for line in terminal_lines(summary):
         print(line, file=stream)
