@@ -11,8 +11,12 @@ a context manager.
 
 from __future__ import annotations
 
+import os
 import shutil
+import socket
 import tempfile
+import time
+from pathlib import Path
 from typing import Protocol
 
 from hil.bus import BusSpec
@@ -32,8 +36,44 @@ class ManagedBus(Protocol):
     def alive(self) -> bool: ...
 
 
+MESH_PREFIX = "emb-hil-mesh-"
+STALE_AFTER_S = 600.0  # a mesh directory this old with no live node is a leftover
+
+
+def _has_live_node(directory: Path) -> bool:
+    for sock_path in directory.glob("*.sock"):
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+            try:
+                probe.connect(str(sock_path))
+                return True
+            except OSError:
+                continue
+    return False
+
+
+def sweep_stale_meshes(root: str | None = None, now_s: float | None = None) -> list[Path]:
+    """Remove mesh directories left by runs that were killed with SIGKILL (their own
+    cleanup never ran): older than ``STALE_AFTER_S`` and no socket in them accepts a
+    connection. Returns what was removed; never raises."""
+    removed: list[Path] = []
+    base = Path(root if root is not None else tempfile.gettempdir())
+    now = time.time() if now_s is None else now_s
+    for directory in base.glob(MESH_PREFIX + "*"):
+        try:
+            if (not directory.is_dir() or directory.stat().st_uid != os.getuid()
+                    or now - directory.stat().st_mtime < STALE_AFTER_S or _has_live_node(directory)):
+                continue
+            shutil.rmtree(directory)
+            removed.append(directory)
+        except OSError:
+            continue
+    return removed
+
+
 class MeshChannel:
-    """A private directory (mode 0700) that the ``emb-mesh`` nodes of one run share."""
+    """A private directory (mode 0700) that the ``emb-mesh`` nodes of one run share.
+
+    ``start`` first sweeps the leftovers of killed runs (:func:`sweep_stale_meshes`)."""
 
     child: Child | None = None
 
@@ -41,7 +81,8 @@ class MeshChannel:
         self.path: str | None = None
 
     def start(self) -> str:
-        self.path = tempfile.mkdtemp(prefix="emb-hil-mesh-")
+        sweep_stale_meshes()
+        self.path = tempfile.mkdtemp(prefix=MESH_PREFIX)
         return self.path
 
     def spec(self) -> BusSpec:

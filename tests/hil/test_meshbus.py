@@ -236,3 +236,22 @@ def test_send_from_one_thread_while_a_notifier_receives_keeps_every_frame_whole(
             notifier.stop()
     assert bus.overrun_frames == 0
     assert got == list(range(30_000))  # none lost, torn or reordered
+
+
+def test_leftovers_of_killed_runs_are_swept_live_and_young_meshes_kept(tmp_path):
+    import socket as so
+
+    from hil.managed_bus import MESH_PREFIX, STALE_AFTER_S, sweep_stale_meshes
+
+    dead, live, young = (tmp_path / f"{MESH_PREFIX}{n}" for n in ("dead", "live", "young"))
+    for d in (dead, live, young):
+        d.mkdir()
+    gone = so.socket(so.AF_UNIX, so.SOCK_STREAM)
+    gone.bind(str(dead / "1-0.sock"))
+    gone.close()  # the file stays, nobody listens: a node killed with -9
+    with MeshBus(live) as _node:
+        old = time.time() - STALE_AFTER_S - 60
+        for d in (dead, live):
+            os.utime(d, (old, old))
+        removed = sweep_stale_meshes(str(tmp_path))
+        assert removed == [dead] and live.exists() and young.exists()
