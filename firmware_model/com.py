@@ -8,10 +8,13 @@ packed and unpacked with the bit operations of :class:`~firmware_model.frames.Fr
 Receive path of one frame type (an :class:`RxChannel`), per cycle:
 
 0. Receive-rate check (only for channels given a ``burst_frames`` limit B): a leaky
-   bucket in integer task cycles. The allowance starts at B x ``period_cycles``, grows
-   by 1 per cycle up to that cap, and each frame costs ``period_cycles``. A cycle whose
-   frames cost more than the allowance (a babbling node, a flood) -> *none* of this
-   cycle's frames of the identifier is used or E2E-checked (``rate_error``, counted in
+   bucket in integer units of 1/16 task cycle (``RATE_UNITS_PER_CYCLE``). Each frame
+   costs ``period_cycles`` x 16; the allowance refills by 17 per cycle
+   (``RATE_REFILL_UNITS``: a sender up to 6.25 % faster than its nominal period is
+   tolerated, and an on-rate channel earns its slack back after a burst) up to the cap
+   B x ``period_cycles`` x 16, where it starts. A cycle whose frames cost more than the
+   allowance (a babbling node, a flood) -> *none* of this cycle's frames of the
+   identifier is used or E2E-checked (``rate_error``, counted in
    ``total_rate_errors``), the allowance drops to 0, and the cycle counts as a missed
    reception slot, exactly like a cycle without a frame. So a sender on its nominal
    rate may deliver up to B frames in one cycle (jitter, the catch-up after a
@@ -61,6 +64,11 @@ def e2e_config(layout: FrameLayout) -> E2EP02Config:
     return E2EP02Config(data_id_list=layout.data_id_list, length_bytes=layout.dlc)
 
 
+#: receive-rate bucket (step 0): units per task cycle, and the refill per cycle
+#: (17/16: senders up to 6.25 % fast pass; int32-safe for any period and B)
+RATE_UNITS_PER_CYCLE = 16
+RATE_REFILL_UNITS = 17
+
 @dataclass(frozen=True, slots=True)
 class RxResult:
     """What one frame type delivered in one task cycle."""
@@ -99,9 +107,10 @@ class RxChannel:
         self.layout = layout
         self.period_cycles = max(1, layout.cycle_time_ms // TASK_PERIOD_MS)
         self.burst_frames = burst_frames  # None: no receive-rate check
-        # receive-rate allowance in task cycles (step 0); its cap
-        self.rate_cap_cycles = 0 if burst_frames is None else burst_frames * self.period_cycles
-        self.rate_allowance_cycles = self.rate_cap_cycles
+        # receive-rate allowance in 1/16 task cycles (step 0); its cap; a frame's cost
+        self.rate_cost_units = self.period_cycles * RATE_UNITS_PER_CYCLE
+        self.rate_cap_units = 0 if burst_frames is None else burst_frames * self.rate_cost_units
+        self.rate_allowance_units = self.rate_cap_units
         self.timeout_cycles = timeout_cycles
         self.checker = P02Checker(e2e_config(layout))
         self.cycles_since_valid = timeout_cycles
@@ -125,10 +134,10 @@ class RxChannel:
         checked = 0
         rate_error = False
         if self.burst_frames is not None:
-            allowance = min(self.rate_allowance_cycles + 1, self.rate_cap_cycles)
-            cost = len(payloads) * self.period_cycles
+            allowance = min(self.rate_allowance_units + RATE_REFILL_UNITS, self.rate_cap_units)
+            cost = len(payloads) * self.rate_cost_units
             rate_error = cost > allowance
-            self.rate_allowance_cycles = 0 if rate_error else allowance - cost
+            self.rate_allowance_units = 0 if rate_error else allowance - cost
         for data in () if rate_error else payloads:
             if len(data) != dlc:
                 length_errors += 1

@@ -221,6 +221,16 @@ def default_table() -> StiffnessTable:
     return load_table(DEFAULT_TABLE_PATH)
 
 
+def table_for_params(params_path: str | Path | None) -> StiffnessTable:
+    """The ECU's stiffness calibration for the brake a run simulates: the packaged table
+    for the default parameters, else a table built from ``params_path`` (the
+    end-of-line calibration of that brake; an ECU calibrated for another brake would
+    see a healthy sensor as implausible). Raises InputError for a bad file."""
+    if params_path is None:
+        return default_table()
+    return build_table(params_path)[0]
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if args[:1] != ["build"] or len(args) > 3:

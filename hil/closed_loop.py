@@ -86,29 +86,33 @@ class ForceErrorCycle:
         return self.controller.step(error)
 
 
-def _full_ecu() -> CycleController:
+def _full_ecu(params_path: str | None = None) -> CycleController:
+    from firmware_model.ecu import EcuTask
+    from firmware_model.stiffness_table import table_for_params
     from hil.nodes.loop_adapter import FullEcuCycle  # the HIL's own COM/ECU stack
 
-    return FullEcuCycle()
+    return FullEcuCycle(EcuTask(FixedFuzzyController.load(), stiffness=table_for_params(params_path)))
 
 
 #: Per-cycle controllers selectable by name (``emb-hil sim --controller``): the float
 #: reference, the integer ECU controller, and the full ECU task (corner COM, VCU
 #: packer, E2E, state machine and the integer controller: hil.nodes.loop_adapter).
-CONTROLLERS: dict[str, Callable[[], CycleController]] = {
-    "fuzzy-float": lambda: ForceErrorCycle(FloatFuzzyController(load_design())),
-    "fuzzy-fixed": lambda: ForceErrorCycle(FixedFuzzyController.load()),
+#: Each factory takes the plant parameter file of the run (None: the packaged one):
+#: the full ECU calibrates its stiffness check to it, the bare controllers ignore it.
+CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
+    "fuzzy-float": lambda _params: ForceErrorCycle(FloatFuzzyController(load_design())),
+    "fuzzy-fixed": lambda _params: ForceErrorCycle(FixedFuzzyController.load()),
     "ecu": _full_ecu,
 }
 
 
-def make_controller(name: str) -> CycleController:
+def make_controller(name: str, params_path: str | None = None) -> CycleController:
     """A fresh per-cycle controller registered as ``name`` (InputError if unknown)."""
     try:
         factory = CONTROLLERS[name]
     except KeyError:
         raise InputError(f"controller {name!r} is unknown (known: {', '.join(CONTROLLERS)})") from None
-    return factory()
+    return factory(params_path)
 
 
 def cycle_time_s(k: int, rate_hz: int = DEFAULT_RATE_HZ) -> float:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import tempfile
 import time
 from pathlib import Path
@@ -41,20 +40,27 @@ STALE_AFTER_S = 600.0  # a mesh directory this old with no live node is a leftov
 
 
 def _has_live_node(directory: Path) -> bool:
+    """True when a process that owns one of the node sockets (``PID-N.sock``) still
+    exists. Never connects: a probe connection would look like a node that joins and
+    leaves to the live ones."""
     for sock_path in directory.glob("*.sock"):
-        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
-            try:
-                probe.connect(str(sock_path))
-                return True
-            except OSError:
-                continue
+        pid_text = sock_path.name.split("-", 1)[0]
+        if not pid_text.isdigit():
+            return True  # not ours to judge
+        try:
+            os.kill(int(pid_text), 0)
+        except ProcessLookupError:
+            continue
+        except OSError:
+            return True  # exists, owned by someone else
+        return True
     return False
 
 
 def sweep_stale_meshes(root: str | None = None, now_s: float | None = None) -> list[Path]:
     """Remove mesh directories left by runs that were killed with SIGKILL (their own
-    cleanup never ran): older than ``STALE_AFTER_S`` and no socket in them accepts a
-    connection. Returns what was removed; never raises."""
+    cleanup never ran): older than ``STALE_AFTER_S`` and no process of their node
+    sockets alive. Returns what was removed; never raises."""
     removed: list[Path] = []
     base = Path(root if root is not None else tempfile.gettempdir())
     now = time.time() if now_s is None else now_s

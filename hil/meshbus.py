@@ -106,10 +106,11 @@ class _Peer:
         self.tx_frames = 0  # frames (approximately) in ``tx``
         self.filters: list[dict] | None = None  # None: not told yet, send everything
 
-    def write(self, record: bytes, max_pending_frames: int) -> bool:
-        """Queue ``record`` and push what the kernel takes; False = dropped (overrun)."""
+    def write(self, record: bytes, max_pending_frames: int, *, always: bool = False) -> bool:
+        """Queue ``record`` and push what the kernel takes; False = dropped (overrun).
+        ``always``: never dropped (hellos: a peer must learn our filters)."""
         if self.tx:
-            if self.tx_frames >= max_pending_frames:
+            if self.tx_frames >= max_pending_frames and not always:
                 return False
             self.tx += record
             self.tx_frames += 1
@@ -133,8 +134,8 @@ class _Peer:
         except BlockingIOError:
             return
         del self.tx[:sent]
-        if not self.tx:
-            self.tx_frames = 0
+        # frames still (partly) queued: at most one per header's worth of bytes
+        self.tx_frames = min(self.tx_frames, -(-len(self.tx) // _HEADER.size))
 
 
 class MeshBus(can.BusABC):
@@ -152,6 +153,7 @@ class MeshBus(can.BusABC):
         self._send_order: list[tuple[int, _Peer]] = []
         self._rx: deque[can.Message] = deque()
         self._held: list[tuple[float, can.Message]] = []  # read, sent after the last cut
+        self._last_received_s = 0.0
         self._own = bool(receive_own_messages)
         self._max_pending = int(max_pending_frames)
         self._hello = encode_hello(None)
@@ -176,6 +178,8 @@ class MeshBus(can.BusABC):
     def _join(self) -> None:
         with open(self._dir / ".lock", "a") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
+            with contextlib.suppress(FileNotFoundError):
+                self._path.unlink()  # left by a killed process whose pid we now have
             self._listener.bind(str(self._path))
             self._listener.listen(64)
             self._listener.setblocking(False)
@@ -204,7 +208,10 @@ class MeshBus(can.BusABC):
             peer.filters = filters
             self._peers[sock.fileno()] = peer
             self._reorder()
-            peer.write(self._hello, self._max_pending)
+            try:
+                peer.write(self._hello, self._max_pending, always=True)
+            except OSError:  # it left (or died) before we took its connection
+                self._drop(sock.fileno())
 
     def _accept(self) -> None:
         """Take every node that connected since the last look (never blocks)."""
@@ -247,7 +254,7 @@ class MeshBus(can.BusABC):
                 self._accept()  # nodes that connected but were not taken yet hear it too
             for fd, peer in list(self._peers.items()):
                 try:
-                    peer.write(self._hello, self._max_pending)
+                    peer.write(self._hello, self._max_pending, always=True)
                 except OSError:
                     self._drop(fd)
 
@@ -280,12 +287,7 @@ class MeshBus(can.BusABC):
                 with self._lock:
                     readers = [self._listener, *(p.sock for p in self._peers.values())]
                     writers = [p.sock for p in self._peers.values() if p.tx]
-                try:
-                    readable, writable, _ = select.select(readers, writers, [], wait)
-                except InterruptedError:
-                    writable = []
-                except (OSError, ValueError):  # a socket closed by another thread meanwhile
-                    continue
+                readable, writable = _wait(readers, writers, wait)
                 for sock in writable:
                     self._flush(sock.fileno())
                 if self._listener in readable:
@@ -325,7 +327,9 @@ class MeshBus(can.BusABC):
             if not batch:
                 return
             batch.sort(key=_send_stamp)
-            received_s = time.time()  # one receive stamp per delivery: never decreasing
+            # one receive stamp per delivery, never below the previous one (time.time()
+            # itself may step back when the system clock is set)
+            received_s = self._last_received_s = max(time.time(), self._last_received_s)
             for sent_s, msg in batch:
                 if sent_s > cut_s:
                     self._held.append((sent_s, msg))
@@ -370,16 +374,61 @@ class MeshBus(can.BusABC):
             pos += size + body
         del buf[:pos]
 
-    def shutdown(self) -> None:
+    def shutdown(self, flush_timeout_s: float = 0.5) -> None:
+        """Leave the bus: queued frames get up to ``flush_timeout_s`` to reach their
+        peers; what is still queued then is counted in ``overrun_frames``."""
         if self._is_shutdown:
             return
-        for fd in list(self._peers):
-            self._drop(fd)
+        deadline = time.perf_counter() + flush_timeout_s
+        while True:
+            with self._lock:
+                pending = [p.sock for p in self._peers.values() if p.tx]
+            if not pending or time.perf_counter() >= deadline:
+                break
+            _, writable = _wait([], pending, max(0.0, deadline - time.perf_counter()))
+            for sock in writable:
+                self._flush(sock.fileno())
+        with self._lock:
+            self.overrun_frames += sum(p.tx_frames for p in self._peers.values())
+            for fd in list(self._peers):
+                self._drop(fd)
         self._listener.close()
         for own in (self._path, self._path.with_suffix(".filters")):
             with contextlib.suppress(OSError):
                 own.unlink()
         super().shutdown()
+
+
+def _wait(readers: list[socket.socket], writers: list[socket.socket],
+          timeout_s: float | None) -> tuple[list[socket.socket], list[socket.socket]]:
+    """Ready sockets within ``timeout_s``: ``select`` (microsecond timeout) and, for a
+    process with descriptors past FD_SETSIZE, ``poll`` (millisecond timeout). A socket
+    closed meanwhile by another thread gives nothing ready (the caller loops on)."""
+    try:
+        readable, writable, _ = select.select(readers, writers, [], timeout_s)
+        return readable, writable
+    except InterruptedError:
+        return [], []
+    except ValueError:  # a descriptor >= FD_SETSIZE (or -1: closed meanwhile)
+        pass
+    except OSError:
+        return [], []
+    poller = select.poll()
+    by_fd: dict[int, socket.socket] = {}
+    for sock in {*readers, *writers}:
+        fd = sock.fileno()
+        if fd < 0:
+            continue
+        by_fd[fd] = sock
+        poller.register(fd, (select.POLLIN if sock in readers else 0)
+                        | (select.POLLOUT if sock in writers else 0))
+    try:
+        events = poller.poll(None if timeout_s is None else timeout_s * 1e3)
+    except InterruptedError:
+        return [], []
+    ready_in = [by_fd[fd] for fd, ev in events if ev & (select.POLLIN | select.POLLHUP | select.POLLERR)]
+    ready_out = [by_fd[fd] for fd, ev in events if ev & select.POLLOUT]
+    return ready_in, ready_out
 
 
 def _read_filters(path: Path) -> list[dict] | None:

@@ -197,6 +197,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
         try:
             if spec.needs_managed_bus:
                 server = start_managed_bus(spec, supervisor)
+                stack.callback(server.stop)  # on every exit path, even a failing finally
                 spec = server.spec()
                 if cfg.options.rt_priority > 0 and server.child:
                     # before any client connects (its per-client threads inherit it);

@@ -277,7 +277,7 @@ def _bus_lines(label: str, fig: dict) -> list[str]:
         f"= {ls['cycle_over_round_trip']:.2f} x its bare round trip (goal <= {GOAL_RATIO}: "
         f"{'met' if ls['goal_met'] else 'missed'}); "
         f"{ls['cycle_over_round_trip_4_clients']:.2f} x its 4-client round trip",
-        f"[{label}] of a cycle: the nodes' own work {c['total']:.3f} ms (ECU {c['ecu']:.3f}, "
+        f"[{label}] of a cycle: the nodes' own work, summed, {c['total']:.3f} ms (ECU {c['ecu']:.3f}, "
         f"corner {c['plant']:.3f}, VCU {c['vcu']:.3f}; in one process, no bus), the bus and "
         f"the scheduler the other {ls['cycle_ms'] - c['total']:.3f} ms",
     ]
@@ -305,8 +305,9 @@ def report_lines(fig: dict) -> list[str]:
             lines.append(
                 f"realtime {r['duration_s']:.0f} s ({r['scheduler']}): ECU jitter p50 "
                 f"{e['jitter_p50_ms']:.3f} p99 {e['jitter_p99_ms']:.3f} max {e['jitter_max_ms']:.3f} ms, "
-                f"overruns {e['overruns']} ({r['ecu_overruns_with_a_corner_overrun_within_5_ms']} "
-                f"within 5 ms of a corner overrun), missed releases {e['missed_releases']} of {e['cycles']} "
+                f"overruns {e['overruns']} ({r['ecu_overruns_with_a_corner_overrun_within_5_ms']} of "
+                f"the first {len(e.get('overrun_releases_s', []))} logged within 5 ms of a corner "
+                f"overrun), missed releases {e['missed_releases']} of {e['cycles']} "
                 f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
             )
         v = r["vs_closed_loop"]

@@ -104,6 +104,7 @@ def _loop(args: argparse.Namespace) -> int:
 
 def _load(args: argparse.Namespace) -> int:
     """Start a bus of our own (``--bus``), a babbler client and `emb-hil run` on it."""
+    import contextlib
     import subprocess
     import tempfile
 
@@ -118,9 +119,11 @@ def _load(args: argparse.Namespace) -> int:
     if not 0 < args.duration <= 60:
         raise InputError(f"--duration {args.duration}: must be in (0, 60] s")
     per_ms = frames_per_ms_for_load(args.load_factor * bus_load(load_contract()).total_worst)
-    with tempfile.TemporaryDirectory(prefix="emb-hil-load-") as tmp, Supervisor(Path(tmp)) as sup:
+    with tempfile.TemporaryDirectory(prefix="emb-hil-load-") as tmp, Supervisor(Path(tmp)) as sup, \
+            contextlib.ExitStack() as stack:
         out = Path(tmp) / "run.json" if args.json is None else args.json
         server = start_managed_bus(BusSpec(interface=args.bus), sup)
+        stack.callback(server.stop)  # also when the flood bus cannot open
         if args.mode == "realtime" and server.child is not None:
             # as `emb-hil run` does for the server it owns: the relay above the nodes (50)
             from hil.clock import request_fifo_priority
@@ -142,7 +145,6 @@ def _load(args: argparse.Namespace) -> int:
             if babbler.is_alive():
                 babbler.join(5)
             close_bus(flood_bus)
-            server.stop()
         print(f"flood: {babbler.sent} frames of 0x7F0 ({per_ms:.2f} per ms = {args.load_factor:g} x "
               f"the worst-case load), {babbler.errors} send errors")
         print(run.stdout, end="")

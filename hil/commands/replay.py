@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -163,10 +164,10 @@ def _run_bus(args: argparse.Namespace) -> int:
     log = read_log(args.log)
     spec = spec_from_args(args)
     loops = args.max_loops if args.loop else 1
-    with raise_on_signals(), Supervisor() as supervisor:
-        server = None
+    with raise_on_signals(), Supervisor() as supervisor, contextlib.ExitStack() as stack:
         if spec.needs_managed_bus:
             server = start_managed_bus(spec, supervisor)
+            stack.callback(server.stop)  # also when open_bus below fails
             spec = server.spec()
             print(f"bus: {spec.describe()} (others join it with --channel)", file=sys.stderr)
         bus = open_bus(spec)
@@ -179,8 +180,6 @@ def _run_bus(args: argparse.Namespace) -> int:
                           progress=_progress_printer("replay"))
         finally:
             close_bus(bus)
-            if server is not None:
-                server.stop()
     summary = {"mode": "bus", "log": log.summary(), "bus": spec.describe(), **result.summary()}
     s = summary
     _print(

@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     corner = BrakeCorner(load_params(args.params))
-    controller = make_controller(args.controller)
+    controller = make_controller(args.controller, args.params)
 
     def progress(done: int, total: int) -> None:
         print(f"\rsim {scenario.name}: {100 * done // total:3d} %", end="", file=sys.stderr,

@@ -21,6 +21,7 @@ from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, 
 from firmware_model.ecu import EcuTask
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.stiffness_table import table_for_params
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
 
@@ -53,8 +54,10 @@ class EcuNode:
     @classmethod
     def create(cls, options) -> EcuNode:  # noqa: ANN001 - hil.nodes.factory.NodeOptions
         controller = FixedFuzzyController.load(options.tables_path)
-        EcuTask(controller).step([])  # warm-up on a throwaway task (first-call costs)
-        return cls(EcuTask(controller), options.period_s, options.cycles, options.spin_s)
+        stiffness = table_for_params(options.params_path)  # calibrated to the run's brake
+        EcuTask(controller, stiffness=stiffness).step([])  # warm-up (first-call costs)
+        return cls(EcuTask(controller, stiffness=stiffness), options.period_s, options.cycles,
+                   options.spin_s)
 
     @property
     def finished(self) -> bool:

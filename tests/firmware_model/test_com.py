@@ -180,3 +180,17 @@ def test_random_payloads_never_raise_and_only_crc_correct_frames_are_used(cycles
         if r.valid:
             newest = [p for p in payloads if len(p) == 4 and p02_crc(p, layout.data_id_list) == p[0]]
             assert newest and r.values["BrakeRequest_ClampForce"] <= 50_000
+
+
+def test_rate_allowance_comes_back_on_the_nominal_rate_after_a_burst() -> None:
+    """A catch-up burst empties the bucket; on-rate frames refill it (1/16 frame per
+    cycle), so a late frame much later is not cut off as if the burst were just now."""
+    rx, tx = RxChannel(CONTRACT.frame("CORNER_ClampForce"), 3, burst_frames=3), force_tx()
+    for deliver in [1] * 5 + [0, 0, 3] + [1] * 200 + [2, 0, 1]:
+        r = rx.cycle([tx.frame({}).data for _ in range(deliver)])
+        assert not r.rate_error, deliver
+    assert rx.total_rate_errors == 0
+    # right after a burst the slack is gone: the same late frame is cut off
+    for deliver in (0, 0, 3, 2):
+        r = rx.cycle([tx.frame({}).data for _ in range(deliver)])
+    assert r.rate_error

@@ -130,3 +130,19 @@ def test_full_ecu_task_plugged_into_the_loop_reproduces_the_controller_voltages(
     full = run_closed_loop(scenario, make_controller("ecu"), corner)
     assert np.array_equal(bare.voltage_raw, full.voltage_raw)
     assert np.count_nonzero(full.voltage_raw) > 100
+
+
+def test_the_full_ecu_is_calibrated_to_the_brake_of_the_run(tmp_path):
+    """Another brake (pad gap 0.30 mm instead of 0.37 mm, inside the file's realistic
+    range): the ECU's stiffness check must use that brake's curve, or a healthy sensor
+    looks implausible and the ECU latches FAULT (measured before the fix: 7.5 kN short)."""
+    from plant.params import DEFAULT_PARAMS_PATH, load_params
+
+    text = DEFAULT_PARAMS_PATH.read_text()
+    assert "pad_gap_m = 0.37e-3" in text
+    other = tmp_path / "gap030.toml"
+    other.write_text(text.replace("pad_gap_m = 0.37e-3", "pad_gap_m = 0.30e-3"))
+    scenario = get_scenario("step")
+    bare = run_closed_loop(scenario, make_controller("fuzzy-fixed"), BrakeCorner(load_params(other)))
+    full = run_closed_loop(scenario, make_controller("ecu", str(other)), BrakeCorner(load_params(other)))
+    assert np.array_equal(bare.voltage_raw, full.voltage_raw)  # never FAULT, same commands

@@ -121,7 +121,8 @@ def test_a_receiver_that_never_reads_costs_bounded_memory_and_counted_overruns(t
             tx.send(_msg(0x7FF, i.to_bytes(4, "little")))  # never blocks
         assert time.monotonic() - t0 < 60
         (peer,) = tx._peers.values()
-        assert peer.tx_frames <= 500  # queue bounded
+        assert len(peer.tx) <= 500 * 20  # queue bounded: 500 records of 20 bytes
+        assert tx.overrun_frames + 500 + 300 >= 100_000  # the rest dropped (kernel: ~280)
         assert tx.overrun_frames > 90_000
         kept = 100_000 - tx.overrun_frames
         got = 0
@@ -239,19 +240,70 @@ def test_send_from_one_thread_while_a_notifier_receives_keeps_every_frame_whole(
 
 
 def test_leftovers_of_killed_runs_are_swept_live_and_young_meshes_kept(tmp_path):
-    import socket as so
-
     from hil.managed_bus import MESH_PREFIX, STALE_AFTER_S, sweep_stale_meshes
 
     dead, live, young = (tmp_path / f"{MESH_PREFIX}{n}" for n in ("dead", "live", "young"))
     for d in (dead, live, young):
         d.mkdir()
-    gone = so.socket(so.AF_UNIX, so.SOCK_STREAM)
-    gone.bind(str(dead / "1-0.sock"))
-    gone.close()  # the file stays, nobody listens: a node killed with -9
-    with MeshBus(live) as _node:
+    victim = _child("time.sleep(60)", dead)  # a node of a run killed with -9
+    _ready(victim)
+    os.kill(victim.pid, signal.SIGKILL)
+    victim.wait(10)
+    with MeshBus(live) as node, MeshBus(live) as peer:
+        node.send(_msg(0x100))
+        assert peer.recv(2.0) is not None
         old = time.time() - STALE_AFTER_S - 60
         for d in (dead, live):
             os.utime(d, (old, old))
         removed = sweep_stale_meshes(str(tmp_path))
         assert removed == [dead] and live.exists() and young.exists()
+        node.send(_msg(0x101))  # the sweep did not disturb the live mesh
+        assert peer.recv(2.0).arbitration_id == 0x101 and node.peer_count == 1
+
+
+def test_a_node_that_connects_and_dies_before_it_is_taken_costs_nothing(tmp_path):
+    with MeshBus(tmp_path) as bus, MeshBus(tmp_path) as other:
+        ghost = _child("", tmp_path)  # joins (connects to both), prints READY, exits
+        _ready(ghost)
+        assert ghost.wait(10) == 0
+        bus.send(_msg(0x0A0))  # takes the ghost's connection: its hello write fails
+        assert other.recv(2.0).arbitration_id == 0x0A0
+        assert bus.peer_count == 1 and other.peer_count == 1
+
+
+def test_recv_keeps_its_timeout_with_descriptors_past_fd_setsize(tmp_path):
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if hard != resource.RLIM_INFINITY and hard < 1200:
+        pytest.skip(f"RLIMIT_NOFILE hard limit {hard} < 1200")
+    resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, 1200), hard))
+    spare = [open(os.devnull) for _ in range(1100)]  # noqa: SIM115
+    try:
+        with MeshBus(tmp_path) as rx, MeshBus(tmp_path) as tx:
+            assert rx._listener.fileno() >= 1024
+            t0 = time.monotonic()
+            assert rx.recv(0.3) is None
+            assert 0.25 <= time.monotonic() - t0 < 5  # returned at its timeout, no busy loop
+            tx.send(_msg(0x0B0))
+            assert rx.recv(2.0).arbitration_id == 0x0B0  # and poll() delivers
+    finally:
+        for f in spare:
+            f.close()
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
+
+
+def test_shutdown_gives_queued_frames_their_way_out(tmp_path):
+    import threading
+
+    got: list[int] = []
+    with MeshBus(tmp_path) as rx:
+        tx = MeshBus(tmp_path)
+        for i in range(3000):  # more than the kernel buffer holds: most wait in tx's queue
+            tx.send(_msg(0x123, i.to_bytes(2, "little")))
+        reader = threading.Thread(target=lambda: got.extend(
+            int.from_bytes(m.data, "little") for m in iter(lambda: rx.recv(1.0), None)))
+        reader.start()
+        tx.shutdown()
+        reader.join(30)
+    assert got == list(range(3000)) and tx.overrun_frames == 0
