@@ -140,6 +140,7 @@ class EcuTask:
         self.gradient_errors = 0  # COM-valid force samples rejected by the gradient check
         self.driver_status = DriverStatus.INIT
         self.driver_watchdog_run = 0  # consecutive WATCHDOG reports while commanding drive
+        self.fault_actuator_lost = False  # the present FAULT was entered for a lost actuator
         self.stiffness_fail_run = 0  # consecutive failed stiffness checks
         self.stiffness_errors = 0  # failed stiffness checks since reset
         self.force_sensor_failed = False  # latched: stiffness_fault_checks failed in a row
@@ -284,6 +285,9 @@ class EcuTask:
             not healthy or self.actuator_lost() or self.force_sensor_failed
         ):
             state = EcuState.FAULT
+            # the reason stays on the bus for this FAULT: in FAULT the ECU no longer
+            # commands drive, so the WATCHDOG reports stop counting (actuator_lost())
+            self.fault_actuator_lost = self.actuator_lost()
         elif (
             state == EcuState.FAULT
             and healthy
@@ -292,6 +296,7 @@ class EcuTask:
             and not self.force_sensor_failed
         ):
             state = EcuState.READY
+            self.fault_actuator_lost = False
         if state == EcuState.INIT and self.force_sensor_failed:
             state = EcuState.FAULT
         elif state == EcuState.INIT and healthy:
@@ -354,7 +359,7 @@ class EcuTask:
             Status_FltMotorStateTimeout=int(rx[CORNER_MOTOR_STATE].timed_out),
             Status_FltDriverFault=int(self.driver_status == DriverStatus.FAULT),
             Status_FltDriverWatchdog=int(self.driver_status == DriverStatus.WATCHDOG),
-            Status_FltActuatorLost=int(self.actuator_lost()),
+            Status_FltActuatorLost=int(self.actuator_lost() or self.fault_actuator_lost),
             Status_FltRequestTimeout=int(rx[VCU_BRAKE_REQUEST].timed_out),
             Status_ClampForce=min(self.force_raw, CLAMP_FORCE.valid_max),
             Status_ForceRequest=min(self.request_in_use_raw, CLAMP_FORCE.valid_max),

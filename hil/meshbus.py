@@ -14,11 +14,16 @@ What it models of a CAN bus, and what not:
 * every node receives every frame sent by the others (never its own unless
   ``receive_own_messages=True``); frames from one sender arrive in send order, and a
   recorder (a node without filters) sees every answer after the frame that caused it
-  (catch-all listeners are written first; each receive batch is sorted by send time);
-* acceptance filters: a node tells its peers its ``can_filters`` (and every later
-  ``set_filters``) when it connects, and senders skip a peer whose filters reject the
-  frame, as a CAN controller's hardware filter never wakes its CPU; python-can's own
-  software filter then runs on receive as on every bus;
+  (catch-all listeners are written first; each receive batch is sorted by send time),
+  as long as its socket keeps up: a frame that has to wait in a sender's queue for a
+  full recorder socket (or is dropped there) can reach the recorder after its answer;
+* acceptance filters: a node publishes its ``can_filters`` before it joins (a sidecar
+  file next to its socket) and every later ``set_filters`` in a hello record, and
+  senders skip a peer whose filters reject the frame, as a CAN controller's hardware
+  filter never wakes its CPU; python-can's own software filter then runs on receive
+  as on every bus. A later ``set_filters`` that *widens* the filters reaches a sender
+  at that sender's next receive: until then frames outside the old filters may not
+  reach the node (a sender that never receives keeps the old filters);
 * the timestamp is the receiver's ``time.time()`` when it delivered the frame, as a
   logger's receive stamp: never decreasing. The record also carries the sender's
   ``time.monotonic()`` at send (one clock for all processes of a machine), which

@@ -109,6 +109,9 @@ def test_consecutive_watchdog_reports_while_driving_give_fault_and_zero_volt() -
     assert rig.status["Status_EcuState"] == EcuState.FAULT and rig.status["Status_FltDriverWatchdog"] == 1
     assert rig.status["Status_FltActuatorLost"] == 1
     assert rig.ecu.sensors_healthy() and rig.ecu.actuator_lost()
+    rig.to_next_report()  # FAULT: no drive commanded, the reports stop counting ...
+    assert rig.ecu.state == EcuState.FAULT and rig.ecu.driver_watchdog_run == 0
+    assert rig.status["Status_FltActuatorLost"] == 1  # ... but the reason stays on the bus
 
 
 def test_a_report_without_watchdog_restarts_the_count() -> None:

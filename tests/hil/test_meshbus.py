@@ -307,3 +307,16 @@ def test_shutdown_gives_queued_frames_their_way_out(tmp_path):
         tx.shutdown()
         reader.join(30)
     assert got == list(range(3000)) and tx.overrun_frames == 0
+
+
+def test_a_node_killed_after_joining_just_leaves_its_peers(tmp_path):
+    with MeshBus(tmp_path) as bus:
+        victim = _child("bus.recv(0.5)\ntime.sleep(60)", tmp_path)
+        _ready(victim)
+        bus.send(_msg(0x100))  # takes its connection
+        assert bus.peer_count == 1
+        os.kill(victim.pid, signal.SIGKILL)
+        victim.wait(10)
+        assert bus.recv(0.2) is None  # reads the closed connection: the node left
+        bus.send(_msg(0x101))  # no error
+        assert bus.peer_count == 0

@@ -126,12 +126,14 @@ def test_motor_state_and_request_timeouts_count_from_the_last_valid_frame(nomina
 
 def test_a_sensor_stuck_far_from_the_force_is_caught_by_the_gradient_check(nominal) -> None:  # noqa: ANN001
     """Stuck at 5 kN while 10 kN is applied: a 5 kN step in one cycle is more than the
-    brake can do (EcuConfig.force_step_max_n per cycle): the sample is not used, the
+    brake can do (EcuConfig.force_gradient_max_n_per_cycle): the sample is not used, the
     channel times out -> FAULT and 0 V; latched, so the brake opens and stays open."""
     r, tr = react("stuck@CORNER_ClampForce:start=400,value=5000", nominal)
     assert r.e2e_errors == 0  # E2E cannot see it: the frames are well-formed
     assert r.reaction_cycles == FORCE_TIMEOUT - 1 and r.final_state == "FAULT"
-    assert r.belief_error_cycles == 0  # the wrong value never drove the motor
+    # the wrong value never drove the motor (counted over ACTIVE/DEGRADED cycles: in
+    # FAULT the ECU drives 0 V whatever force it holds)
+    assert r.belief_error_cycles == 0
     assert tr.clamp_force_n[-1] < 10_000
 
 
