@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from firmware_model.errors import InputError
+from firmware_model.table_file import check_crc32, read_table_doc
 from firmware_model.fixedpoint import INT32_MAX, INT32_MIN
 from firmware_model.fuzzy_design import FuzzyDesign
 from firmware_model.fuzzy_float import FloatFuzzyController
@@ -351,35 +352,15 @@ _INT_FIELDS = ("input_min_raw", "input_max_raw", "origin_raw", "split_raw", "fin
 def load_table(path: str | Path | None = None, expected_design_sha256: str | None = None) -> FuzzyTable:
     """Read a JSON table, check its structure and CRC (and design hash, if given)."""
     path = Path(path) if path is not None else DEFAULT_TABLE_PATH
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as err:
-        raise InputError(f"{path}: cannot read table ({err.__class__.__name__})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(f"{path}: not a valid JSON table ({err})") from None
-    if not isinstance(doc, dict) or doc.get("format") != TABLE_FORMAT:
-        raise InputError(f"{path}: not an {TABLE_FORMAT} file")
-    if doc.get("version") != TABLE_VERSION:
-        raise InputError(f"{path}: table version {doc.get('version')!r}, expected {TABLE_VERSION}")
-    for key in _INT_FIELDS:
-        if type(doc.get(key)) is not int:
-            raise InputError(f"{path}: {key} must be an integer")
-    values = doc.get("values")
-    if not isinstance(values, list) or not all(type(v) is int for v in values):
-        raise InputError(f"{path}: values must be a list of integers")
+    doc = read_table_doc(path, "table", TABLE_FORMAT, TABLE_VERSION, _INT_FIELDS)
+    values = doc["values"]
     if not all(INT32_MIN <= v <= INT32_MAX for v in values):
         raise InputError(f"{path}: a table entry does not fit int32")
     if type(doc.get("fold_odd")) is not bool or not isinstance(doc.get("design_sha256"), str):
         raise InputError(f"{path}: fold_odd must be a boolean and design_sha256 a string")
     table = FuzzyTable(*(doc[k] for k in _INT_FIELDS[:3]), doc["fold_odd"],
                        *(doc[k] for k in _INT_FIELDS[3:]), tuple(values), doc["design_sha256"])
-    try:
-        stored_crc = int(str(doc.get("crc32")), 16)
-    except ValueError:
-        raise InputError(f"{path}: crc32 {doc.get('crc32')!r} is not a hex number") from None
-    if stored_crc != table.crc32:
-        raise InputError(f"{path}: checksum mismatch (stored 0x{stored_crc:08X}, "
-                         f"computed 0x{table.crc32:08X}): the table is corrupt")
+    check_crc32(path, doc, table.crc32)
     _check_table(table, str(path))
     if expected_design_sha256 is not None and table.design_sha256 != expected_design_sha256:
         raise InputError(f"{path}: table was built from a different design "

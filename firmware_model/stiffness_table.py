@@ -47,6 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from firmware_model.errors import InputError
+from firmware_model.table_file import check_crc32, read_table_doc
 from firmware_model.scaling import CLAMP_FORCE
 
 TABLE_FORMAT = "emb-hil-stiffness-table"
@@ -185,32 +186,13 @@ def write_table(table: StiffnessTable, figures: dict[str, object], params_source
 def load_table(path: str | Path | None = None) -> StiffnessTable:
     """Read a JSON table, check its structure and CRC."""
     path = Path(path) if path is not None else DEFAULT_TABLE_PATH
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as err:
-        raise InputError(f"{path}: cannot read stiffness table ({err.__class__.__name__})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(f"{path}: not a valid JSON stiffness table ({err})") from None
-    if not isinstance(doc, dict) or doc.get("format") != TABLE_FORMAT:
-        raise InputError(f"{path}: not an {TABLE_FORMAT} file")
-    if doc.get("version") != TABLE_VERSION:
-        raise InputError(f"{path}: table version {doc.get('version')!r}, expected {TABLE_VERSION}")
-    for key in ("origin_raw", "spacing_log2"):
-        if type(doc.get(key)) is not int:
-            raise InputError(f"{path}: {key} must be an integer")
-    values = doc.get("values")
-    if not isinstance(values, list) or not all(type(v) is int for v in values):
-        raise InputError(f"{path}: values must be a list of integers")
+    doc = read_table_doc(path, "stiffness table", TABLE_FORMAT, TABLE_VERSION,
+                         ("origin_raw", "spacing_log2"))
+    values = doc["values"]
     if not isinstance(doc.get("params_sha256"), str):
         raise InputError(f"{path}: params_sha256 must be a string")
     table = StiffnessTable(doc["origin_raw"], doc["spacing_log2"], tuple(values), doc["params_sha256"])
-    try:
-        stored_crc = int(str(doc.get("crc32")), 16)
-    except ValueError:
-        raise InputError(f"{path}: crc32 {doc.get('crc32')!r} is not a hex number") from None
-    if stored_crc != table.crc32:
-        raise InputError(f"{path}: checksum mismatch (stored 0x{stored_crc:08X}, "
-                         f"computed 0x{table.crc32:08X}): the table is corrupt")
+    check_crc32(path, doc, table.crc32)
     _check(table, str(path))
     return table
 
