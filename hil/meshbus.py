@@ -255,9 +255,10 @@ class MeshBus(can.BusABC):
             tmp = self._path.with_suffix(".filters-new")
             tmp.write_text(json.dumps({"filters": listed}))
             tmp.replace(self._path.with_suffix(".filters"))
+            told = list(self._peers.items())
             if self._joined:
-                self._accept()  # nodes that connected but were not taken yet hear it too
-            for fd, peer in list(self._peers.items()):
+                self._accept()  # nodes not taken yet get this hello as they are added
+            for fd, peer in told:
                 try:
                     peer.write(self._hello, self._max_pending, always=True)
                 except OSError:
@@ -347,7 +348,7 @@ class MeshBus(can.BusABC):
         peer = self._peers.get(fd)
         if peer is None:
             return
-        chunk = b""
+        buf = peer.rx
         while True:
             try:
                 part = peer.sock.recv(_READ_CHUNK)
@@ -356,15 +357,11 @@ class MeshBus(can.BusABC):
             except OSError:
                 part = b""
             if not part:
-                self._drop(fd)  # the other node left (or died)
+                self._drop(fd)  # the other node left (or died); parse what it sent
                 break
-            chunk += part
+            buf += part
             if len(part) < _READ_CHUNK:
                 break
-        if not chunk:
-            return
-        buf = peer.rx
-        buf += chunk
         pos, size = 0, _HEADER.size
         while len(buf) - pos >= size:
             _, ident, kind, _, _, length = _HEADER.unpack_from(buf, pos)
