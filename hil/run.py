@@ -197,7 +197,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
         try:
             if spec.needs_managed_bus:
                 server = start_managed_bus(spec, supervisor)
-                stack.callback(server.stop)  # on every exit path, even a failing finally
+                stack.callback(server.stop)  # on every exit path (see the finally below)
                 spec = server.spec()
                 if cfg.options.rt_priority > 0 and server.child:
                     # before any client connects (its per-client threads inherit it);
@@ -241,11 +241,10 @@ def run_hil(cfg: RunConfig) -> RunResult:
             if nodes is not None:
                 node_stats = nodes.stop()
             close_bus(mon_bus)
-            if server is not None:
-                server.stop()  # the server child, or the mesh directory
             phases["stop_s"] = time.perf_counter() - t_stop
-            # the server and any remaining child are stopped by the supervisor,
-            # the log is closed by its context manager (in this order, on every path)
+            # then, on every path and in this order: the owned bus (server child or mesh
+            # directory) by its callback, any remaining child by the supervisor, the
+            # log by its context manager
     return RunResult(
         monitor=monitor,
         node_stats=node_stats,
