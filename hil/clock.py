@@ -16,8 +16,10 @@ a fake clock. :class:`PeriodStats` measures what a task's scheduler reports on a
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 Now = Callable[[], float]
@@ -166,6 +168,24 @@ class RealtimeClock:
         self.stats.record(release, start, self.now())
         self.cycle += 1
         return result
+
+
+@contextlib.contextmanager
+def without_gc_pauses() -> Iterator[None]:
+    """No garbage-collector pauses inside a periodic loop: everything built so far is
+    frozen out of the collector and automatic collection is off (a full collection of a
+    process holding numba and cantools takes milliseconds); restored on exit. The loop
+    must create no reference cycles."""
+    gc_was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+        gc.unfreeze()
 
 
 def request_fifo_priority(priority: int, pid: int = 0) -> str:

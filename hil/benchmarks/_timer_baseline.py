@@ -11,27 +11,20 @@ What this task shows is what the machine itself does to a 1 ms task in that minu
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import time
 
-from hil.clock import RealtimeClock, request_fifo_priority, sleep_then_spin
+from hil.clock import RealtimeClock, request_fifo_priority, sleep_then_spin, without_gc_pauses
 
 
 def measure(cycles: int, rt_priority: int, spin_s: float, period_s: float = 1e-3) -> dict:
     scheduler = request_fifo_priority(rt_priority)
     clock = RealtimeClock(period_s, wait=sleep_then_spin(time.perf_counter, spin_s),
                           skip_missed=True)
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    try:
+    with without_gc_pauses():
         clock.start(time.perf_counter() + 0.01)
         while clock.cycle < cycles:
             clock.run_cycle(lambda _k: None)
-    finally:
-        gc.enable()
-        gc.unfreeze()
     return {**clock.stats.summary(), "missed_releases": clock.missed_releases,
             "scheduler": scheduler}
 

@@ -18,7 +18,6 @@ loop is bounded in wall time (``max_wall_s``); a bus whose transport is gone rai
 
 from __future__ import annotations
 
-import gc
 import threading
 import time
 from collections import Counter
@@ -30,7 +29,7 @@ import can
 from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
 from hil.bus import BUS_GONE_ERRORS
-from hil.clock import RealtimeClock
+from hil.clock import RealtimeClock, without_gc_pauses
 
 MODES = ("lockstep", "realtime")
 
@@ -190,23 +189,11 @@ class NodeRunner:
         phase = getattr(self.node, "phase_s", 0.0)
         clock.start((self.now() if t0_s is None else t0_s) + phase)
         deadline = clock.t0_s + self.max_wall_s  # type: ignore[operator]
-        # no garbage-collector pauses inside the periodic loop (a full collection of a
-        # process holding numba and cantools takes milliseconds): everything built so
-        # far is frozen out of the collector, automatic collection is off while the
-        # task runs (the loop creates no reference cycles), and on again afterwards
-        gc_was_enabled = gc.isenabled()
-        gc.collect()
-        gc.freeze()
-        gc.disable()
-        try:
+        with without_gc_pauses():  # the task loop creates no reference cycles
             while not self.stop.is_set() and self.now() < deadline:
                 if self.node.finished:
                     break
                 clock.run_cycle(self._tick)
-        finally:
-            if gc_was_enabled:
-                gc.enable()
-            gc.unfreeze()
         # done: keep receiving (and counting) until stopped, no more task cycles
         while not self.exit_when_finished and not self.stop.is_set() and self.now() < deadline:
             self._drain_until(self.now() + self.poll_s)
