@@ -178,9 +178,7 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
     cycles = summary["cycles_completed"]
     cycle_ms = result.loop_wall_s / cycles * 1e3
     rtt_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
-    compute = node_compute_ms(args.scenario)
     return {
-        "node_compute_ms_per_cycle": compute,
         "bare_round_trip": {"before": before, "after": after, "median_ms": rtt_ms,
                             "with_2_listeners": loaded},
         "lockstep": {
@@ -224,6 +222,7 @@ def measure(args: argparse.Namespace) -> dict:
     with tempfile.TemporaryDirectory(prefix="emb-hil-bench-") as tmp, Supervisor(Path(tmp)) as sup:
         for interface in buses:
             out["buses"][interface] = lockstep_on(interface, sup, Path(tmp), args)
+    out["node_compute_ms_per_cycle"] = node_compute_ms(args.scenario)  # bus-independent
     out.update(out["buses"][DEFAULT_INTERFACE])  # the goal is judged on the default bus
     if len(buses) > 1:
         other = out["buses"][buses[1]]
@@ -265,8 +264,9 @@ def measure(args: argparse.Namespace) -> dict:
     return out
 
 
-def _bus_lines(label: str, fig: dict) -> list[str]:
-    rt, ls, c = fig["bare_round_trip"], fig["lockstep"], fig["node_compute_ms_per_cycle"]
+def _bus_lines(label: str, fig: dict, c: dict[str, float]) -> list[str]:
+    """``c``: the nodes' own work per cycle (node_compute_ms), the same on every bus."""
+    rt, ls = fig["bare_round_trip"], fig["lockstep"]
     return [
         f"[{label}] bare round trip (2 processes): median {rt['before']['median_ms']:.3f} / "
         f"{rt['after']['median_ms']:.3f} ms (before/after), p99 {rt['before']['p99_ms']:.3f} ms; "
@@ -286,7 +286,7 @@ def _bus_lines(label: str, fig: dict) -> list[str]:
 def report_lines(fig: dict) -> list[str]:
     lines = [f"default bus: {fig['bus']}, scenario {fig['scenario']}"]
     for interface, bus_fig in fig["buses"].items():
-        lines += _bus_lines(interface, bus_fig)
+        lines += _bus_lines(interface, bus_fig, fig["node_compute_ms_per_cycle"])
     for other, ratio in fig.get("default_cycle_over_other_round_trip", {}).items():
         lines.append(f"default-bus lockstep cycle = {ratio:.2f} x the bare round trip of {other}; "
                      f"voltage frames identical across buses: "
