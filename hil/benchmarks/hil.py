@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 
 from firmware_model.errors import InputError
+from hil.benchmarks._stall_witness import overruns_in_stalls
 from hil.bus import BUS_GONE_ERRORS, DEFAULT_INTERFACE, BusSpec, close_bus, open_bus
 from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
@@ -48,6 +49,7 @@ HELP = "lockstep sim s per wall s vs the bus round trip; realtime ECU jitter and
 DESCRIPTION = __doc__
 GOAL_RATIO = 1.25
 GOAL_P99_MS = 0.2
+WITNESS_EXTRA_S = 8.0  # the run's start (processes, warm-up) and end around the schedule
 BUS_LABELS = {"emb-mesh": "emb-mesh (unix sockets, no server)",
               "remote": "python-can-remote 127.0.0.1 (virtual)"}
 
@@ -66,6 +68,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare", nargs="*", default=["remote"], choices=sorted(MANAGED_BUSES),
                         metavar="BUS", help="also measure these buses in the same run "
                         "(default: remote; the goals are judged on the default bus)")
+    parser.add_argument("--no-witness", dest="witness", action="store_false",
+                        help="realtime: no stall witnesses (one idle top-priority task per CPU "
+                        "that tells which overruns the machine itself caused)")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH",
                         help="write the figures as JSON")
 
@@ -213,6 +218,69 @@ def timer_baseline(args: argparse.Namespace) -> dict:
     return json.loads(done.stdout)
 
 
+WITNESS_PRIORITY_BOOST = 10  # above every node, so only the kernel or the host can hold it
+
+
+class StallWitnesses:
+    """One hil.benchmarks._stall_witness process per CPU this process may use, for
+    ``duration_s``; :meth:`collect` waits for them and returns their JSON reports."""
+
+    def __init__(self, duration_s: float, rt_priority: int) -> None:
+        import os
+
+        prio = min(99, rt_priority + WITNESS_PRIORITY_BOOST) if rt_priority > 0 else 0
+        self.duration_s = duration_s
+        self.procs = [
+            subprocess.Popen(
+                [sys.executable, "-m", "hil.benchmarks._stall_witness", "--cpu", str(cpu),
+                 "--duration", repr(duration_s), "--rt-priority", str(prio)],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for cpu in sorted(os.sched_getaffinity(0))
+        ]
+
+    def collect(self) -> list[dict]:
+        reports = []
+        for proc in self.procs:
+            try:
+                out, err = proc.communicate(timeout=self.duration_s + 30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                out, err = proc.communicate()
+            if proc.returncode != 0:
+                raise RuntimeError(f"stall witness failed: {err.strip()[-300:]}")
+            reports.append(json.loads(out))
+        return reports
+
+    def stop(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+def stall_summary(reports: list[dict]) -> list[dict]:
+    return [{"cpu": w["cpu"], "scheduler": w["scheduler"], "count": w["stall_count"],
+             "per_s": w["stall_count"] / w["duration_s"], "worst_ms": w["worst_late_s"] * 1e3,
+             "duration_s": w["duration_s"]} for w in reports]
+
+
+def _stall_text(stalls: list[dict]) -> str:
+    return ", ".join(f"CPU {m['cpu']} {m['count']} ({m['per_s']:.1f}/s, worst {m['worst_ms']:.2f} ms)"
+                     for m in stalls)
+
+
+def attribute_overruns(timing: dict, witnesses: list[dict], period_s: float) -> dict:
+    """How many of a task's logged overruns overlap a stall of a witness (any CPU), and
+    how many would by chance (the witnesses' stall rate times the matching window)."""
+    stalls = [st for w in witnesses for st in w["stalls"]]
+    releases = timing.get("overrun_releases_s", [])
+    hits = overruns_in_stalls(releases, stalls, period_s)
+    window_s = 2 * period_s + (witnesses[0]["period_s"] if witnesses else 0.0)
+    rate = sum(w["stall_count"] / w["duration_s"] for w in witnesses)
+    return {"logged": len(releases), "in_a_machine_stall": sum(hits),
+            "chance_per_overrun": rate * window_s}
+
+
 def measure(args: argparse.Namespace) -> dict:
     if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
         raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
@@ -233,12 +301,30 @@ def measure(args: argparse.Namespace) -> dict:
     if args.realtime_duration > 0:
         print(f"bench hil: bare 1 kHz timer, {args.realtime_duration:.0f} s (the machine's "
               f"own jitter) ...", file=sys.stderr, flush=True)
-        out["realtime_timer_baseline"] = timer_baseline(args)
+        witnesses = StallWitnesses(args.realtime_duration + 5.0, args.rt_priority) \
+            if args.witness else None
+        try:
+            out["realtime_timer_baseline"] = timer_baseline(args)
+            reports = witnesses.collect() if witnesses else []
+        finally:
+            if witnesses:
+                witnesses.stop()
+        if reports:  # the control: the machine's stalls with no HIL running
+            out["realtime_timer_baseline"]["machine_stalls"] = stall_summary(reports)
+            out["realtime_timer_baseline"]["overruns_in_machine_stalls"] = attribute_overruns(
+                out["realtime_timer_baseline"], reports, 1e-3)
         print(f"bench hil: realtime {args.realtime_duration:.0f} s ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.realtime_duration,
                               rt_priority=args.rt_priority)
         cfg = RunConfig(options=options, mode="realtime", progress=True, progress_every_s=10.0)
-        result = run_hil(cfg)
+        witnesses = (StallWitnesses(args.realtime_duration + WITNESS_EXTRA_S, args.rt_priority)
+                     if args.witness else None)
+        try:
+            result = run_hil(cfg)
+            reports = witnesses.collect() if witnesses else []
+        finally:
+            if witnesses:
+                witnesses.stop()
         summary = build_summary(result, cfg, reference=True)
         ecu = summary["timing"].get("ecu", {})
         metrics = summary["metrics"]
@@ -257,6 +343,10 @@ def measure(args: argparse.Namespace) -> dict:
                 "max_abs_force_diff_n", "delta_bus_minus_closed_loop", "within_tolerance",
                 "tolerance_violations")},
             "fault_episodes": sum(1 for s in summary["ecu_state_history"] if s["state"] == "FAULT"),
+            "machine_stalls": stall_summary(reports),
+            "ecu_overruns_in_machine_stalls": attribute_overruns(ecu, reports, options.period_s),
+            "plant_overruns_in_machine_stalls": attribute_overruns(
+                summary["timing"].get("plant", {}), reports, options.period_s),
             "ecu_overruns_with_a_corner_overrun_within_5_ms": coincident(
                 ecu.get("overrun_releases_s", []),
                 summary["timing"].get("plant", {}).get("overrun_releases_s", []), 5e-3),
@@ -301,6 +391,12 @@ def report_lines(fig: dict) -> list[str]:
                 f"{b['jitter_p50_ms']:.3f} p99 {b['jitter_p99_ms']:.3f} max "
                 f"{b['jitter_max_ms']:.3f} ms, overruns {b['overruns']}, missed releases "
                 f"{b['missed_releases']} of {b['cycles']}")
+            if b.get("machine_stalls"):
+                lines.append(
+                    f"machine stalls meanwhile, no HIL running (the control): "
+                    f"{_stall_text(b['machine_stalls'])}; timer overruns inside one: "
+                    f"{b['overruns_in_machine_stalls']['in_a_machine_stall']} of "
+                    f"{b['overruns_in_machine_stalls']['logged']}")
         if e:
             lines.append(
                 f"realtime {r['duration_s']:.0f} s ({r['scheduler']}): ECU jitter p50 "
@@ -310,6 +406,15 @@ def report_lines(fig: dict) -> list[str]:
                 f"overrun), missed releases {e['missed_releases']} of {e['cycles']} "
                 f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
             )
+        if r.get("machine_stalls"):
+            stalls = _stall_text(r["machine_stalls"])
+            e_at, p_at = r["ecu_overruns_in_machine_stalls"], r["plant_overruns_in_machine_stalls"]
+            lines.append(
+                f"machine stalls in the same {r['machine_stalls'][0]['duration_s']:.0f} s (an idle "
+                f"{r['machine_stalls'][0]['scheduler']} witness per CPU, woken every 0.5 ms, late "
+                f"> 0.3 ms): {stalls}; overruns inside one: ECU {e_at['in_a_machine_stall']} of "
+                f"{e_at['logged']}, corner {p_at['in_a_machine_stall']} of {p_at['logged']} "
+                f"(by chance: {e_at['chance_per_overrun']:.3f} per overrun)")
         v = r["vs_closed_loop"]
         lines.append(
             f"realtime vs closed loop: {v['voltage_frames_differing']} voltage frames differ "
