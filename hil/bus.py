@@ -59,6 +59,8 @@ DEFAULT_INTERFACE = "emb-mesh"
 SPECIAL_INTERFACES = ("config",)
 #: interfaces a command starts itself when no channel is given (hil.managed_bus)
 MANAGED_INTERFACES = ("remote", "emb-mesh")
+#: interfaces whose frames all pass through a relay process (python-can-remote's server)
+RELAYED_INTERFACES = ("remote",)
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,12 @@ class BusSpec:
         """True when the bus connects only buses of one process (python-can virtual),
         also when python-can's configuration resolves to it."""
         return self.effective_interface() == "virtual"
+
+    @property
+    def relayed(self) -> bool:
+        """True when every frame goes through a relay process, so no node ever wakes
+        another directly (hil.placement does not pair such nodes)."""
+        return self.effective_interface() in RELAYED_INTERFACES
 
     def effective_interface(self) -> str:
         """The python-can interface this spec opens (``config`` resolved)."""

@@ -170,6 +170,9 @@ class MeshBus(can.BusABC):
             raise ValueError(f"emb-mesh channel {self._dir}: path too long for a unix socket")
         self._dir.mkdir(mode=0o700, parents=True, exist_ok=True)
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._joins = select.poll()
+        self._readers: list[socket.socket] = [self._listener]
+        self._catch_all = not can_filters  # a recorder: reads every peer on each pass
         self._joined = False
         # sets the hello and publishes the filters (before the socket exists)
         super().__init__(channel, can_filters=can_filters, **kwargs)
@@ -188,6 +191,9 @@ class MeshBus(can.BusABC):
             self._listener.bind(str(self._path))
             self._listener.listen(64)
             self._listener.setblocking(False)
+            # send() looks here for nodes that connected (0.5 us) instead of trying an
+            # accept each time (5 us: a failing syscall and an exception)
+            self._joins.register(self._listener, select.POLLIN)
             for other in sorted(self._dir.glob("*.sock")):
                 if other != self._path:
                     self._connect(other)
@@ -241,6 +247,7 @@ class MeshBus(can.BusABC):
         before any node can react to it, so a recorder never holds an answer without
         the frame that caused it (see ``_drain``)."""
         self._send_order = sorted(self._peers.items(), key=lambda item: item[1].filters is not None)
+        self._readers = [self._listener, *(p.sock for p in self._peers.values())]
 
     @property
     def peer_count(self) -> int:
@@ -250,6 +257,7 @@ class MeshBus(can.BusABC):
     def _apply_filters(self, filters: Any) -> None:
         with self._lock:
             listed = [dict(f) for f in filters] if filters else None
+            self._catch_all = listed is None
             self._hello = encode_hello(listed)
             # for nodes that join later: they read it before their first frame to us
             tmp = self._path.with_suffix(".filters-new")
@@ -267,7 +275,8 @@ class MeshBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Write ``msg`` to every peer whose filters accept it; never blocks."""
         with self._lock:
-            self._accept()
+            if self._joins.poll(0):
+                self._accept()
             record = encode_frame(msg, time.monotonic())
             for fd, peer in self._send_order:
                 if not _matches(peer.filters, msg):
@@ -291,15 +300,18 @@ class MeshBus(can.BusABC):
             if not self._held:  # else: re-read at once, the held frames are due
                 wait = None if deadline is None else max(0.0, deadline - time.perf_counter())
                 with self._lock:
-                    readers = [self._listener, *(p.sock for p in self._peers.values())]
+                    readers = self._readers
                     writers = [p.sock for p in self._peers.values() if p.tx]
                 readable, writable = _wait(readers, writers, wait)
                 for sock in writable:
                     self._flush(sock.fileno())
                 if self._listener in readable:
                     self._accept()
-            if self._held or readable:
-                self._drain()
+            if self._held or self._catch_all:
+                if self._held or readable:
+                    self._drain(None)
+            elif readable:
+                self._drain([s.fileno() for s in readable if s is not self._listener])
             if self._rx:
                 return self._rx.popleft(), False
             if deadline is not None and time.perf_counter() >= deadline:
@@ -315,8 +327,10 @@ class MeshBus(can.BusABC):
             except OSError:
                 self._drop(fd)
 
-    def _drain(self) -> None:
-        """Read every peer and deliver, in send-stamp order, the frames sent before now.
+    def _drain(self, fds: list[int] | None) -> None:
+        """Read every peer (``fds``: only these) and deliver, in send-stamp order, the
+        frames sent before now. A node with acceptance filters reads only the peers its
+        wait found readable (the order across peers is promised to recorders only).
 
         Why this gives a recorder the bus's causal order: catch-all listeners are
         written first (``_reorder``), so the cause of any answer is in our socket
@@ -328,7 +342,7 @@ class MeshBus(can.BusABC):
         with self._lock:
             cut_s = time.monotonic()
             batch, self._held = self._held, []
-            for fd in list(self._peers):
+            for fd in list(self._peers) if fds is None else fds:
                 self._read(fd, batch)
             if not batch:
                 return

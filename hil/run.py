@@ -7,6 +7,8 @@
    the end (:mod:`hil.managed_bus`); any other :class:`hil.bus.BusSpec` is used as is;
 2. the nodes (corner/plant, ECU, VCU) start as separate processes
    (:class:`hil.nodes.hosts.ProcessNodes`) or, on ``--bus virtual``, as threads;
+   lockstep places the processes on CPUs (``placement``, :mod:`hil.placement`: the
+   corner and the ECU share one, this process and the VCU take the others);
 3. this process joins the bus as a passive listener *before* the start signal:
    every frame goes to the logs (:class:`hil.canlog.CanLogs`) and the
    :class:`hil.nodes.monitor.BusMonitor` (counts, losses, E2E, trajectory);
@@ -49,6 +51,7 @@ from hil.clock import request_fifo_priority
 from hil.nodes.factory import NodeOptions, check_fault_mode, wrap_node_bus
 from hil.nodes.hosts import NodeFailed, ProcessNodes, ThreadNodes
 from hil.nodes.monitor import BusMonitor
+from hil.placement import DEFAULT_PLACEMENT, MONITOR, Plan, cpus_argv, pinned, plan_for
 from hil.supervisor import Interrupted, Supervisor, raise_on_signals
 
 
@@ -63,9 +66,11 @@ class RunConfig:
     stall_timeout_s: float = 10.0
     progress: bool = True
     progress_every_s: float = 2.0
+    placement: str = DEFAULT_PLACEMENT  # hil.placement.PLACEMENTS
 
     def __post_init__(self) -> None:
         check_fault_mode(self.options, self.mode)  # InputError: loss faults in lockstep
+        plan_for(self.placement, self.mode)  # InputError: unknown policy
 
 
 @dataclass
@@ -80,6 +85,7 @@ class RunResult:
     exit_code: int = 0
     loop_wall_s: float = 0.0  # from the start signal to the last voltage frame
     phases_s: dict[str, float] | None = None  # start (server, nodes ready), stop
+    placement: dict[str, str] | None = None  # role -> CPUs asked for (hil.placement)
 
 
 START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal
@@ -181,6 +187,8 @@ def run_hil(cfg: RunConfig) -> RunResult:
     t_start = time.perf_counter()
     monitor = BusMonitor(cfg.options.period_s)
     node_stats: dict[str, dict] = {}
+    plan: Plan = {}
+    placement: dict[str, str] = {}
     error: str | None = None
     code = 0
     loop_wall_s = 0.0
@@ -209,7 +217,10 @@ def run_hil(cfg: RunConfig) -> RunResult:
                     spec = spec.with_channel(f"emb_hil_{id(cfg)}")
                 nodes = ThreadNodes(spec, cfg.mode, cfg.options)
             else:
-                nodes = ProcessNodes(supervisor, spec, cfg.mode, cfg.options, workdir)
+                plan = plan_for(cfg.placement, cfg.mode, relayed=spec.relayed)
+                placement = {role: cpus_argv(cpus) for role, cpus in plan.items()}
+                nodes = ProcessNodes(supervisor, spec, cfg.mode, cfg.options, workdir,
+                                     placement=plan)
             mon_bus = open_bus(spec)  # the analyser's view: the wire, never wrapped
             nodes.start()
             if isinstance(nodes, ThreadNodes):
@@ -229,6 +240,9 @@ def run_hil(cfg: RunConfig) -> RunResult:
             phases["start_s"] = t_go - t_start
             # realtime schedules start a little later, so every node sees the go first
             t0 = t_go + (START_MARGIN_S if cfg.mode == "realtime" else 0.0)
+            # the recorder's own CPUs from here on (every child has started: none
+            # inherits them), restored when the run ends
+            stack.enter_context(pinned(plan.get(MONITOR)))
             nodes.go(t0)
             _listen(cfg, mon_bus, monitor, log, nodes, alive_check)
             loop_wall_s = monitor.last_voltage_wall_s - t0
@@ -254,4 +268,5 @@ def run_hil(cfg: RunConfig) -> RunResult:
         exit_code=code,
         loop_wall_s=loop_wall_s,
         phases_s=phases,
+        placement=placement,
     )

@@ -287,6 +287,7 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
         "wall_s": result.wall_s,
         "loop_wall_s": result.loop_wall_s,
         "phases_s": result.phases_s,
+        "placement": result.placement or {},
         "sim_s_per_wall_s": sim_s / result.loop_wall_s if result.loop_wall_s > 0 else None,
         "ok": result.error is None,
         "error": result.error,

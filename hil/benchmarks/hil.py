@@ -40,6 +40,7 @@ from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
 from hil.nodes.factory import DEFAULT_RT_PRIORITY, NodeOptions
 from hil.nodes.hosts import ProcessNodes
+from hil.placement import DEFAULT_PLACEMENT, PLACEMENTS, cpus_argv, pinned, plan_for
 from hil.run import RunConfig, run_hil
 from hil.run_summary import build_summary
 from hil.supervisor import Supervisor
@@ -68,6 +69,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare", nargs="*", default=["remote"], choices=sorted(MANAGED_BUSES),
                         metavar="BUS", help="also measure these buses in the same run "
                         "(default: remote; the goals are judged on the default bus)")
+    parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
+                        help="lockstep CPU placement, as `emb-hil run --placement` (default "
+                        f"{DEFAULT_PLACEMENT}); the round-trip baseline is placed the same way")
     parser.add_argument("--no-witness", dest="witness", action="store_false",
                         help="realtime: no stall witnesses (one idle top-priority task per CPU "
                         "that tells which overruns the machine itself caused)")
@@ -95,12 +99,14 @@ def _drain(bus, stop: threading.Event) -> None:  # noqa: ANN001
 
 
 def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings: int,
-                    listeners: int = 0) -> dict:
+                    listeners: int = 0, cpus: frozenset[int] | None = None) -> dict:
     """Round trips between this process and an echo node process over ``spec``;
     ``listeners`` extra clients (threads here) receive every frame meanwhile, as the
-    monitor, VCU and the other node do during a run."""
+    monitor, VCU and the other node do during a run; ``cpus``: the echo process and
+    this thread both run there (as a lockstep run places its corner and ECU)."""
     sub = Path(tempfile.mkdtemp(prefix="echo-", dir=workdir))  # fresh ready/go files
-    echo = ProcessNodes(supervisor, spec, "lockstep", NodeOptions(), sub, roles=("echo",))
+    echo = ProcessNodes(supervisor, spec, "lockstep", NodeOptions(), sub, roles=("echo",),
+                        placement={"echo": cpus} if cpus else None)
     echo.start()
     bus = None
     stop = threading.Event()
@@ -112,8 +118,9 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
         echo.wait_ready()
         bus = open_bus(spec, can_filters=[{"can_id": 0x7E8, "can_mask": 0x7FF, "extended": False}])
         echo.go(time.perf_counter())
-        measure_round_trips(bus, min(200, pings))  # warm-up
-        rtts = measure_round_trips(bus, pings)
+        with pinned(cpus):
+            measure_round_trips(bus, min(200, pings))  # warm-up
+            rtts = measure_round_trips(bus, pings)
     finally:
         stop.set()
         for t in threads:
@@ -124,7 +131,8 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
         echo.stop()
     if len(rtts) < pings:
         raise RuntimeError(f"bare round trip: only {len(rtts)} of {pings} PONGs came back")
-    return {**_rtt_stats(rtts), "clients": 2 + listeners}
+    return {**_rtt_stats(rtts), "clients": 2 + listeners,
+            "cpus": cpus_argv(cpus) if cpus else "any"}
 
 
 def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
@@ -161,40 +169,57 @@ def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
 
 
 def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.Namespace) -> dict:
-    """Bare round trip (before, after, with 2 more listeners) and the lockstep loop on a
-    fresh ``interface`` bus owned by this run (hil.managed_bus)."""
+    """Bare round trip (before, after, with 2 more listeners; with ``--placement pair``
+    also both ends on the corner's and ECU's CPU) and the lockstep loop on a fresh
+    ``interface`` bus owned by this run (hil.managed_bus). The goal's baseline is the
+    round trip placed as the loop's pair is (like for like)."""
+    pair_cpus = plan_for(args.placement, "lockstep",
+                         relayed=BusSpec(interface=interface).relayed).get("plant")
     manager = start_managed_bus(BusSpec(interface=interface), sup)
     try:
         spec = manager.spec()
         print(f"bench hil [{interface}]: bare round trip ...", file=sys.stderr, flush=True)
         before = bare_round_trip(spec, sup, workdir, args.pings)
+        same_before = bare_round_trip(spec, sup, workdir, args.pings, cpus=pair_cpus) \
+            if pair_cpus else None
         print(f"bench hil [{interface}]: lockstep ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.duration)
         cfg = RunConfig(options=options, mode="lockstep", bus=spec, progress=True,
-                        progress_every_s=5.0)
+                        progress_every_s=5.0, placement=args.placement)
         result = run_hil(cfg)
         if result.error:
             raise RuntimeError(f"lockstep run on {interface} failed: {result.error}")
         summary = build_summary(result, cfg, reference=False)
         after = bare_round_trip(spec, sup, workdir, args.pings)
+        same_after = bare_round_trip(spec, sup, workdir, args.pings, cpus=pair_cpus) \
+            if pair_cpus else None
         loaded = bare_round_trip(spec, sup, workdir, args.pings, listeners=2)
     finally:
         manager.stop()
     cycles = summary["cycles_completed"]
     cycle_ms = result.loop_wall_s / cycles * 1e3
-    rtt_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
+    free_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
+    rtt = {"before": before, "after": after, "free_median_ms": free_ms, "with_2_listeners": loaded}
+    if same_before and same_after:
+        rtt["same_cpu"] = {"before": same_before, "after": same_after,
+                           "median_ms": statistics.fmean([same_before["median_ms"],
+                                                          same_after["median_ms"]])}
+    # like for like: the loop's pair shares a CPU, so does the baseline's
+    rtt["median_ms"] = rtt["same_cpu"]["median_ms"] if "same_cpu" in rtt else free_ms
+    rtt["placement"] = cpus_argv(pair_cpus) if pair_cpus else "any"
     return {
-        "bare_round_trip": {"before": before, "after": after, "median_ms": rtt_ms,
-                            "with_2_listeners": loaded},
+        "bare_round_trip": rtt,
         "lockstep": {
             "cycles": cycles,
             "loop_wall_s": result.loop_wall_s,
             "sim_s_per_wall_s": summary["sim_s_per_wall_s"],
             "cycle_ms": cycle_ms,
-            "cycle_over_round_trip": cycle_ms / rtt_ms,
+            "placement": result.placement or {},
+            "cycle_over_round_trip": cycle_ms / rtt["median_ms"],
+            "cycle_over_free_round_trip": cycle_ms / free_ms,
             "cycle_over_round_trip_4_clients": cycle_ms / loaded["median_ms"],
             "goal_ratio": GOAL_RATIO,
-            "goal_met": cycle_ms / rtt_ms <= GOAL_RATIO,
+            "goal_met": cycle_ms / rtt["median_ms"] <= GOAL_RATIO,
             "voltage_frames_sha256": summary["voltage_frames_sha256"],
         },
     }
@@ -357,20 +382,33 @@ def measure(args: argparse.Namespace) -> dict:
 def _bus_lines(label: str, fig: dict, c: dict[str, float]) -> list[str]:
     """``c``: the nodes' own work per cycle (node_compute_ms), the same on every bus."""
     rt, ls = fig["bare_round_trip"], fig["lockstep"]
-    return [
-        f"[{label}] bare round trip (2 processes): median {rt['before']['median_ms']:.3f} / "
-        f"{rt['after']['median_ms']:.3f} ms (before/after), p99 {rt['before']['p99_ms']:.3f} ms; "
-        f"with 2 more listening clients (4, as in a run): median "
-        f"{rt['with_2_listeners']['median_ms']:.3f} ms",
-        f"[{label}] lockstep: {ls['cycles']} cycles in {ls['loop_wall_s']:.2f} s = "
-        f"{ls['sim_s_per_wall_s']:.2f} sim s / wall s, {ls['cycle_ms']:.3f} ms per cycle "
-        f"= {ls['cycle_over_round_trip']:.2f} x its bare round trip (goal <= {GOAL_RATIO}: "
-        f"{'met' if ls['goal_met'] else 'missed'}); "
-        f"{ls['cycle_over_round_trip_4_clients']:.2f} x its 4-client round trip",
+    lines = [
+        f"[{label}] bare round trip (2 processes, placed by the kernel): median "
+        f"{rt['before']['median_ms']:.3f} / {rt['after']['median_ms']:.3f} ms (before/after), "
+        f"p99 {rt['before']['p99_ms']:.3f} ms; with 2 more listening clients (4, as in a "
+        f"run): median {rt['with_2_listeners']['median_ms']:.3f} ms",
+    ]
+    if "same_cpu" in rt:
+        same = rt["same_cpu"]
+        lines.append(
+            f"[{label}] bare round trip, both ends on CPU {rt['placement']} (as the loop's "
+            f"corner and ECU): median {same['before']['median_ms']:.3f} / "
+            f"{same['after']['median_ms']:.3f} ms (before/after): the goal's baseline")
+    bound = (rt["median_ms"] + c["total"]) / rt["median_ms"]
+    placed = ", ".join(f"{r} {cpus}" for r, cpus in ls["placement"].items()) or "by the kernel"
+    lines += [
+        f"[{label}] lockstep (CPUs: {placed}): {ls['cycles']} cycles in "
+        f"{ls['loop_wall_s']:.2f} s = {ls['sim_s_per_wall_s']:.2f} sim s / wall s, "
+        f"{ls['cycle_ms']:.3f} ms per cycle = {ls['cycle_over_round_trip']:.2f} x its bare "
+        f"round trip (goal <= {GOAL_RATIO}: {'met' if ls['goal_met'] else 'missed'}); "
+        f"{ls['cycle_over_free_round_trip']:.2f} x the kernel-placed one, "
+        f"{ls['cycle_over_round_trip_4_clients']:.2f} x the 4-client one",
         f"[{label}] of a cycle: the nodes' own work, summed, {c['total']:.3f} ms (ECU {c['ecu']:.3f}, "
         f"corner {c['plant']:.3f}, VCU {c['vcu']:.3f}; in one process, no bus), the bus and "
-        f"the scheduler the other {ls['cycle_ms'] - c['total']:.3f} ms",
+        f"the scheduler the other {ls['cycle_ms'] - c['total']:.3f} ms; a cycle is a round "
+        f"trip plus that work at least: {bound:.2f} x the round trip",
     ]
+    return lines
 
 
 def report_lines(fig: dict) -> list[str]:

@@ -11,6 +11,7 @@ from hil.bus import add_bus_arguments, spec_from_args
 from hil.canlog import log_format
 from hil.nodes.base import MODES
 from hil.nodes.factory import add_node_arguments, options_from_args
+from hil.placement import DEFAULT_PLACEMENT, PLACEMENTS
 from hil.run import RunConfig, run_hil
 from hil.run_summary import build_summary, plot, terminal_lines, write_json
 
@@ -57,6 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stall-timeout", type=float, default=10.0, metavar="S",
                         help="fail when no voltage frame arrives for this long (default 10 s)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
+                        help="CPUs of the processes: 'pair' (default) puts the corner and the "
+                        "ECU on one CPU in lockstep, the VCU and this process on the others "
+                        "(hil/placement.py); 'none' leaves it to the kernel")
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
@@ -81,6 +86,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         log_paths=tuple(args.log),
         stall_timeout_s=args.stall_timeout,
         progress=not args.quiet,
+        placement=args.placement,
     )
 
 

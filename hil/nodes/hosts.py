@@ -22,6 +22,7 @@ from pathlib import Path
 from hil.bus import BusSpec, close_bus, id_filters, open_bus
 from hil.nodes.base import BusLost, NodeRunner
 from hil.nodes.factory import NODE_FACTORIES, NodeOptions
+from hil.placement import Plan, cpus_argv
 from hil.supervisor import Child, ChildExit, Supervisor, wait_for_files
 
 ROLES = ("plant", "ecu", "vcu")
@@ -44,8 +45,10 @@ class ProcessNodes:
         workdir: Path,
         roles: Sequence[str] = ROLES,
         ready_timeout_s: float = 90.0,
+        placement: Plan | None = None,
     ) -> None:
         self.supervisor = supervisor
+        self.placement = dict(placement or {})  # role -> CPUs (hil.placement)
         self.spec = spec
         self.mode = mode
         self.options = options
@@ -70,6 +73,8 @@ class ProcessNodes:
                 "--go-file", str(self.go_file),
                 "--stats", str(stats),
             ]
+            if role in self.placement:
+                argv += ["--cpus", cpus_argv(self.placement[role])]
             self.children[role] = self.supervisor.start(role, NODE_MODULE, argv)
 
     def _describe_failures(self, exits: Sequence[ChildExit]) -> str:

@@ -31,6 +31,7 @@ from firmware_model.errors import InputError
 from hil.bus import add_bus_arguments, close_bus, id_filters, open_bus, spec_from_args
 from hil.clock import request_fifo_priority
 from hil.nodes.base import MODES, BusLost, NodeRunner
+from hil.placement import parse_cpus, pin_self
 from hil.nodes.factory import (
     NODE_FACTORIES,
     NodeOptions,
@@ -58,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) ->
                         help="stop after this many wall seconds (default 3600)")
     parser.add_argument("--exit-when-finished", action="store_true",
                         help="exit when the node's part of the scenario is done")
+    parser.add_argument("--cpus", default=None, metavar="LIST",
+                        help="run on these CPUs only, e.g. 0 or 1,2 (default: any; "
+                        "`emb-hil run` places its nodes itself, see hil/placement.py)")
 
 
 def _wait_go(go_file: Path, stop: threading.Event, timeout_s: float) -> float | None:
@@ -76,6 +80,7 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
              stop: threading.Event) -> int:
     """Build, connect, run and report one node; returns the exit code."""
     check_fault_mode(options, args.mode)  # InputError before anything starts
+    cpus = parse_cpus(args.cpus) if args.cpus is not None else frozenset()
     node = NODE_FACTORIES[role](options)
     spec = spec_from_args(args)
     bus = wrap_node_bus(open_bus(spec, can_filters=id_filters(node.rx_ids)), options, role)
@@ -88,6 +93,7 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
         exit_when_finished=args.exit_when_finished,
     )
     code = 0
+    placed = pin_self(cpus)
     scheduler = "SCHED_OTHER"
     if options.rt_priority > 0:
         scheduler = request_fifo_priority(options.rt_priority)
@@ -106,7 +112,7 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
     finally:
         if args.stats is not None:
             tmp = args.stats.with_suffix(".tmp")
-            tmp.write_text(json.dumps({**runner.stats(), "scheduler": scheduler}, indent=1))
+            tmp.write_text(json.dumps({**runner.stats(), "scheduler": scheduler, "cpus": placed}, indent=1))
             tmp.replace(args.stats)
         close_bus(bus)
     return code

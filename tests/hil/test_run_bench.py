@@ -26,6 +26,15 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     lock = fig["lockstep"]
     assert lock["cycles"] == 100 and lock["cycle_ms"] > 0
     assert lock["cycle_over_round_trip"] == lock["cycle_ms"] / rtt["median_ms"]
+    # like for like: the baseline is placed as the loop's corner and ECU are
+    if lock["placement"]:
+        assert rtt["placement"] == lock["placement"]["plant"] == lock["placement"]["ecu"]
+        assert rtt["median_ms"] == rtt["same_cpu"]["median_ms"]
+        assert rtt["same_cpu"]["before"]["cpus"] == rtt["placement"]
+    else:
+        assert rtt["median_ms"] == rtt["free_median_ms"]
+    assert lock["cycle_over_free_round_trip"] == lock["cycle_ms"] / rtt["free_median_ms"]
+    assert fig["buses"]["remote"]["lockstep"]["placement"] == {}  # relayed: not paired
     assert "realtime" not in fig
     assert fig["buses"]["emb-mesh"]["lockstep"] == lock  # the goal: judged on the default bus
     assert set(fig["buses"]) == {"emb-mesh", "remote"} and fig["voltage_frames_identical_across_buses"]

@@ -1,0 +1,119 @@
+"""Which CPUs the processes of a run use (``emb-hil run --placement``).
+
+Lockstep is a strict ping-pong between the corner and the ECU: one integrates while the
+other waits. A frame that wakes a process on another CPU costs a cross-CPU wake-up (an
+interrupt to that CPU; on a VM, a halted vCPU woken through its host), one that wakes a
+process on the sender's own CPU only a context switch: `emb-hil bench hil` measures the
+bare round trip both ways (on the 2-vCPU machine of this project 0.03 ms on one CPU,
+about 0.1 ms across two). So:
+
+* ``pair`` (the default): in lockstep the corner and the ECU share the first CPU this
+  process may use (they never need to run at the same time), the VCU and the recorder
+  (the ``emb-hil run`` process: monitor and log writer) the others, so their work on
+  each frame runs beside the pair instead of in its way. Realtime runs are not placed:
+  the corner and the ECU tasks overlap in time there, and their priority (SCHED_FIFO)
+  already keeps the others off them. Nor are runs on a relayed bus (python-can-remote:
+  every frame crosses the server's process, measured slower paired). Fewer than two
+  CPUs: no placement;
+* ``none``: the kernel places every process.
+
+Placement changes timing only; the frames, and so every lockstep result, are the same
+(tested). A CPU set is applied with ``os.sched_setaffinity`` by each process itself.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+
+from firmware_model.errors import InputError
+
+#: the roles a plan may name: the three nodes and the run's own process
+MONITOR = "monitor"
+Plan = dict[str, frozenset[int]]
+
+
+def _pair(mode: str, cpus: list[int], relayed: bool) -> Plan:
+    if mode != "lockstep" or len(cpus) < 2 or relayed:
+        return {}
+    pair, rest = frozenset(cpus[:1]), frozenset(cpus[1:])
+    return {"plant": pair, "ecu": pair, "vcu": rest, MONITOR: rest}
+
+
+def _none(mode: str, cpus: list[int], relayed: bool) -> Plan:
+    return {}
+
+
+PLACEMENTS: dict[str, Callable[[str, list[int], bool], Plan]] = {"pair": _pair, "none": _none}
+DEFAULT_PLACEMENT = "pair"
+
+
+def available_cpus() -> list[int]:
+    """The CPUs this process may run on, sorted (all of them where affinity is unknown)."""
+    if hasattr(os, "sched_getaffinity"):
+        return sorted(os.sched_getaffinity(0))
+    return list(range(os.cpu_count() or 1))
+
+
+def plan_for(policy: str, mode: str, cpus: Iterable[int] | None = None, *,
+             relayed: bool = False) -> Plan:
+    """Role -> CPU set for ``policy`` in ``mode`` (``cpus``: those to use, default this
+    process's; ``relayed``: the bus relays every frame, hil.bus.BusSpec.relayed);
+    roles not named are not placed."""
+    try:
+        rule = PLACEMENTS[policy]
+    except KeyError:
+        raise InputError(f"--placement {policy!r}: unknown (choose from "
+                         f"{', '.join(sorted(PLACEMENTS))})") from None
+    return rule(mode, sorted(cpus) if cpus is not None else available_cpus(), relayed)
+
+
+def parse_cpus(text: str) -> frozenset[int]:
+    """``"0"`` or ``"1,2"`` -> a CPU set (InputError naming the flag when malformed)."""
+    try:
+        cpus = frozenset(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise InputError(f"--cpus {text!r}: expected CPU numbers separated by commas") from None
+    if not cpus or min(cpus) < 0:
+        raise InputError(f"--cpus {text!r}: expected CPU numbers >= 0")
+    missing = cpus - set(available_cpus())
+    if missing:
+        raise InputError(f"--cpus {text!r}: CPU {cpus_argv(frozenset(missing))} not available "
+                         f"(this process may use {cpus_argv(frozenset(available_cpus()))})")
+    return cpus
+
+
+def cpus_argv(cpus: frozenset[int]) -> str:
+    return ",".join(str(c) for c in sorted(cpus))
+
+
+def pin_self(cpus: frozenset[int]) -> str:
+    """Pin the calling thread (and threads it starts later) to ``cpus``; returns what
+    was applied, e.g. ``"0"``, or why not (never raises: placement is an optimisation)."""
+    if not cpus:
+        return "any"
+    if not hasattr(os, "sched_setaffinity"):
+        return "any (no sched_setaffinity on this platform)"
+    try:
+        os.sched_setaffinity(0, cpus)
+    except OSError as err:
+        return f"any ({cpus_argv(cpus)} refused: {err.strerror})"
+    return cpus_argv(cpus)
+
+
+@contextmanager
+def pinned(cpus: frozenset[int] | None) -> Iterator[str]:
+    """Run the block pinned to ``cpus`` (None or empty: unchanged); the calling thread's
+    CPU set is restored afterwards, on every exit path."""
+    if not cpus or not hasattr(os, "sched_getaffinity"):
+        yield "any"
+        return
+    before = os.sched_getaffinity(0)
+    try:
+        yield pin_self(cpus)
+    finally:
+        try:
+            os.sched_setaffinity(0, before)
+        except OSError:
+            pass

@@ -1,0 +1,91 @@
+"""CPU placement of a run's processes (hil.placement): the plan per mode and bus, the
+pinning itself, and that a placed lockstep run carries the same frames as an unplaced one."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from firmware_model.errors import InputError
+from hil.bus import BusSpec
+from hil.nodes.factory import NodeOptions
+from hil.placement import MONITOR, available_cpus, parse_cpus, pinned, plan_for
+from hil.run import RunConfig, run_hil
+from hil.run_summary import build_summary
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_pair_puts_corner_and_ecu_on_the_first_cpu_and_the_rest_elsewhere():
+    plan = plan_for("pair", "lockstep", [3, 1, 2])
+    assert plan == {"plant": {1}, "ecu": {1}, "vcu": {2, 3}, MONITOR: {2, 3}}
+
+
+@pytest.mark.parametrize("mode, cpus, relayed", [
+    ("realtime", [0, 1], False),  # the tasks overlap in time there
+    ("lockstep", [0], False),  # nothing to spread over
+    ("lockstep", [0, 1], True),  # python-can-remote: every frame crosses the server
+])
+def test_pair_places_nothing_where_it_does_not_help(mode, cpus, relayed):
+    assert plan_for("pair", mode, cpus, relayed=relayed) == {}
+
+
+def test_none_places_nothing_and_an_unknown_policy_is_an_input_error():
+    assert plan_for("none", "lockstep", [0, 1]) == {}
+    with pytest.raises(InputError, match="--placement 'spread': unknown"):
+        plan_for("spread", "lockstep", [0, 1])
+
+
+def test_parse_cpus_reads_lists_and_names_what_is_wrong():
+    first = available_cpus()[0]
+    assert parse_cpus(f"{first}") == {first}
+    with pytest.raises(InputError, match="expected CPU numbers separated by commas"):
+        parse_cpus("0-1")
+    with pytest.raises(InputError, match="CPU 4096 not available"):
+        parse_cpus("4096")
+
+
+def test_pinned_runs_the_block_on_the_cpus_and_restores_them_even_on_error():
+    before = os.sched_getaffinity(0)
+    one = frozenset({min(before)})
+    with pytest.raises(RuntimeError), pinned(one) as applied:
+        assert os.sched_getaffinity(0) == one and applied == str(min(before))
+        raise RuntimeError("inside")
+    assert os.sched_getaffinity(0) == before
+
+
+def test_node_with_a_cpu_it_may_not_use_exits_2_with_one_line(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "node", "plant", "--channel", str(tmp_path / "m"),
+         "--cpus", "4096"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--cpus '4096': CPU 4096 not available" in lines[0]
+
+
+def _lockstep(placement: str):
+    cfg = RunConfig(options=NodeOptions("step", duration_s_override=0.3), mode="lockstep",
+                    bus=BusSpec(interface="emb-mesh"), progress=False, placement=placement)
+    result = run_hil(cfg)
+    assert result.error is None, result.error
+    return result, build_summary(result, cfg, reference=False)
+
+
+def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_frames():
+    plan = plan_for("pair", "lockstep")
+    before = os.sched_getaffinity(0)
+    placed, placed_summary = _lockstep("pair")
+    free, free_summary = _lockstep("none")
+    want = {role: ",".join(str(c) for c in sorted(cpus)) for role, cpus in plan.items()}
+    assert placed.placement == want and placed_summary["placement"] == want
+    for role in ("plant", "ecu", "vcu"):
+        assert placed.node_stats[role]["cpus"] == want.get(role, "any")
+        assert free.node_stats[role]["cpus"] == "any"
+    assert free.placement == {}
+    assert placed.monitor.voltage_frames == free.monitor.voltage_frames
+    assert placed_summary["voltage_frames_sha256"] == free_summary["voltage_frames_sha256"]
+    assert os.sched_getaffinity(0) == before  # the recorder's pinning ended with its run
