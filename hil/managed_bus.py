@@ -11,15 +11,14 @@ a context manager.
 
 from __future__ import annotations
 
-import os
 import shutil
 import tempfile
-import time
 from pathlib import Path
 from typing import Protocol
 
 from hil.bus import BusSpec
 from hil.bus_server import RemoteBusServer
+from hil.leftovers import STALE_AFTER_S, pid_alive, sweep  # noqa: F401 (STALE_AFTER_S: re-exported)
 from hil.supervisor import Child, Supervisor
 
 
@@ -36,7 +35,6 @@ class ManagedBus(Protocol):
 
 
 MESH_PREFIX = "emb-hil-mesh-"
-STALE_AFTER_S = 600.0  # a mesh directory this old with no live node is a leftover
 
 
 def _has_live_node(directory: Path) -> bool:
@@ -45,35 +43,16 @@ def _has_live_node(directory: Path) -> bool:
     leaves to the live ones."""
     for sock_path in directory.glob("*.sock"):
         pid_text = sock_path.name.split("-", 1)[0]
-        if not pid_text.isdigit():
-            return True  # not ours to judge
-        try:
-            os.kill(int(pid_text), 0)
-        except ProcessLookupError:
-            continue
-        except OSError:
-            return True  # exists, owned by someone else
-        return True
+        if not pid_text.isdigit() or pid_alive(int(pid_text)):
+            return True  # alive, or not ours to judge
     return False
 
 
 def sweep_stale_meshes(root: str | None = None, now_s: float | None = None) -> list[Path]:
     """Remove mesh directories left by runs that were killed with SIGKILL (their own
     cleanup never ran): older than ``STALE_AFTER_S`` and no process of their node
-    sockets alive. Returns what was removed; never raises."""
-    removed: list[Path] = []
-    base = Path(root if root is not None else tempfile.gettempdir())
-    now = time.time() if now_s is None else now_s
-    for directory in base.glob(MESH_PREFIX + "*"):
-        try:
-            if (not directory.is_dir() or directory.stat().st_uid != os.getuid()
-                    or now - directory.stat().st_mtime < STALE_AFTER_S or _has_live_node(directory)):
-                continue
-            shutil.rmtree(directory)
-            removed.append(directory)
-        except OSError:
-            continue
-    return removed
+    sockets alive (:func:`hil.leftovers.sweep`). Returns what was removed."""
+    return sweep(MESH_PREFIX, _has_live_node, root, now_s)
 
 
 class MeshChannel:

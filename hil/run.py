@@ -37,6 +37,7 @@ compares the run with the one-process closed loop (``metrics``).
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import tempfile
 import time
@@ -45,6 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
+from hil.leftovers import pid_alive, sweep
 from hil.managed_bus import ManagedBus, start_managed_bus
 from hil.canlog import CanLogs
 from hil.clock import request_fifo_priority
@@ -182,6 +184,19 @@ def _listen(
         _progress(cfg, monitor.voltage_count, total, t0)
 
 
+RUN_PREFIX = "emb-hil-run-"
+RUN_PID_FILE = "run.pid"  # the emb-hil run process that owns a work directory
+
+
+def _run_alive(workdir: Path) -> bool:
+    """A run work directory is in use while its run process lives (or when it does not
+    say which process it belongs to: not ours to judge)."""
+    try:
+        return pid_alive(int((workdir / RUN_PID_FILE).read_text()))
+    except (OSError, ValueError):
+        return True
+
+
 def run_hil(cfg: RunConfig) -> RunResult:
     """Run the scenario over the bus; see the module docstring."""
     t_start = time.perf_counter()
@@ -194,8 +209,10 @@ def run_hil(cfg: RunConfig) -> RunResult:
     loop_wall_s = 0.0
     phases: dict[str, float] = {}
     spec = cfg.bus
+    sweep(RUN_PREFIX, _run_alive)  # work directories of runs killed with kill -9
     with contextlib.ExitStack() as stack:
-        workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="emb-hil-run-")))
+        workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=RUN_PREFIX)))
+        (workdir / RUN_PID_FILE).write_text(str(os.getpid()))
         supervisor = stack.enter_context(Supervisor(workdir))
         log = stack.enter_context(CanLogs(cfg.log_paths))
         stack.enter_context(raise_on_signals())

@@ -234,6 +234,16 @@ def test_sigkill_of_the_run_leaves_no_child_and_a_readable_asc(tmp_path):
     lines = [ln for ln in log.read_text().splitlines() if " Rx " in ln]
     assert len(frames) == len(lines) > 30
     assert frames[-1].arbitration_id in (0x0A0, 0x0B0, 0x0C0, 0x100, 0x180)
+    # its work directory stayed behind (no cleanup ran); the next run's sweep takes it
+    from hil.leftovers import STALE_AFTER_S, sweep
+    from hil.run import RUN_PID_FILE, RUN_PREFIX, _run_alive
+
+    left = [d for d in Path(tempfile.gettempdir()).glob(RUN_PREFIX + "*")
+            if (d / RUN_PID_FILE).is_file() and (d / RUN_PID_FILE).read_text() == str(run.pid)]
+    assert len(left) == 1
+    assert left[0] not in sweep(RUN_PREFIX, _run_alive)  # too young yet
+    assert left[0] in sweep(RUN_PREFIX, _run_alive, now_s=time.time() + STALE_AFTER_S + 60)
+    assert not left[0].exists()
 
 
 def test_realtime_run_reports_timing_and_accounts_for_every_frame(tmp_path):
