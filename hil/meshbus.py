@@ -408,6 +408,8 @@ class MeshBus(can.BusABC):
             self.overrun_frames += sum(p.tx_frames for p in self._peers.values())
             for fd in list(self._peers):
                 self._drop(fd)
+        with contextlib.suppress(KeyError, ValueError):
+            self._joins.unregister(self._listener)
         self._listener.close()
         for own in (self._path, self._path.with_suffix(".filters")):
             with contextlib.suppress(OSError):

@@ -3,9 +3,10 @@
 Lockstep is a strict ping-pong between the corner and the ECU: one integrates while the
 other waits. A frame that wakes a process on another CPU costs a cross-CPU wake-up (an
 interrupt to that CPU; on a VM, a halted vCPU woken through its host), one that wakes a
-process on the sender's own CPU only a context switch: `emb-hil bench hil` measures the
-bare round trip both ways (on the 2-vCPU machine of this project 0.03 ms on one CPU,
-about 0.1 ms across two). So:
+process on the sender's own CPU only a context switch: on the 2-vCPU machine of this
+project the bare emb-mesh round trip was 0.04-0.055 ms with both ends on one CPU
+(`emb-hil bench hil`), 0.09-0.15 ms placed by the kernel and 0.12-0.13 ms pinned to two
+CPUs (a ping-pong script). So:
 
 * ``pair`` (the default): in lockstep the corner and the ECU share the first CPU this
   process may use (they never need to run at the same time), the VCU and the recorder
@@ -23,6 +24,7 @@ Placement changes timing only; the frames, and so every lockstep result, are the
 
 from __future__ import annotations
 
+import argparse
 import os
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -47,6 +49,14 @@ def _none(mode: str, cpus: list[int], relayed: bool) -> Plan:
 
 PLACEMENTS: dict[str, Callable[[str, list[int], bool], Plan]] = {"pair": _pair, "none": _none}
 DEFAULT_PLACEMENT = "pair"
+
+
+def add_placement_argument(parser: argparse.ArgumentParser, more_help: str = "") -> None:
+    """The ``--placement`` flag of `emb-hil run` and `emb-hil bench hil`."""
+    parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
+                        help="CPUs of the processes: 'pair' (default) puts the corner and the "
+                        "ECU on one CPU in lockstep, the VCU and the recording process on the "
+                        f"others (hil/placement.py); 'none' leaves it to the kernel{more_help}")
 
 
 def available_cpus() -> list[int]:
@@ -75,7 +85,9 @@ def parse_cpus(text: str) -> frozenset[int]:
         cpus = frozenset(int(part) for part in text.split(",") if part.strip())
     except ValueError:
         raise InputError(f"--cpus {text!r}: expected CPU numbers separated by commas") from None
-    if not cpus or min(cpus) < 0:
+    if not cpus:
+        raise InputError(f"--cpus {text!r}: expected at least one CPU number")
+    if min(cpus) < 0:
         raise InputError(f"--cpus {text!r}: expected CPU numbers >= 0")
     missing = cpus - set(available_cpus())
     if missing:
@@ -85,6 +97,7 @@ def parse_cpus(text: str) -> frozenset[int]:
 
 
 def cpus_argv(cpus: frozenset[int]) -> str:
+    """A CPU set as the ``--cpus`` text, e.g. ``"0"`` or ``"1,2"``."""
     return ",".join(str(c) for c in sorted(cpus))
 
 

@@ -259,7 +259,9 @@ def run_hil(cfg: RunConfig) -> RunResult:
             t0 = t_go + (START_MARGIN_S if cfg.mode == "realtime" else 0.0)
             # the recorder's own CPUs from here on (every child has started: none
             # inherits them), restored when the run ends
-            stack.enter_context(pinned(plan.get(MONITOR)))
+            applied = stack.enter_context(pinned(plan.get(MONITOR)))
+            if MONITOR in placement:
+                placement[MONITOR] = applied  # what the kernel granted, as the nodes report
             nodes.go(t0)
             _listen(cfg, mon_bus, monitor, log, nodes, alive_check)
             loop_wall_s = monitor.last_voltage_wall_s - t0

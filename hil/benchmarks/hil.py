@@ -6,19 +6,24 @@ the benchmark:
 
 1. **bare round trip** (baseline): an echo node process answers PING frames; this
    process sends the next PING after each PONG (``--pings`` round trips, after a
-   warm-up), measured before and after the loop; also once with two more clients
-   that receive every frame (a run has four: three nodes and the monitor);
+   warm-up), measured before and after the loop: placed by the kernel, and, where the
+   loop is placed (``--placement pair``, hil.placement), with both ends on the CPU of
+   the loop's corner and ECU; also once with two more clients that receive every frame
+   (a run has four: three nodes and the monitor);
 2. **lockstep**: `emb-hil run`'s three node processes plus this process as the
    logger/monitor, ``--duration`` simulated seconds; reported as simulated s per wall
-   s and wall time per cycle; ratio = lockstep cycle / bare round-trip median
-   (goal <= 1.25: a cycle costs two frame hops, like a round trip, plus the nodes'
-   own work); the goal is judged on the default bus;
+   s and wall time per cycle; ratio = lockstep cycle / the bare round trip placed as
+   the loop is (goal <= 1.25); also the bound the nodes' own work sets, (round trip +
+   work) / round trip, with the work measured in one process without a bus; the goal
+   is judged on the default bus;
 3. **realtime** (default bus): first a bare 1 kHz timer with no bus and no work
    (hil.benchmarks._timer_baseline: what the machine does to a 1 ms task), then
    ``--realtime-duration`` s (default 60) of the loop on the wall clock; the ECU task's
    period jitter p50/p99/max, release latency, overruns and missed releases (goal p99
    <= 0.2 ms, 0 overruns), and how far the realtime trajectory is from the one-process
-   closed loop (tolerance evidence).
+   closed loop (tolerance evidence). With ``--witness``, during both, one stall witness
+   per CPU (hil.benchmarks._stall_witness) tells which overruns fell inside a stall of
+   the machine; it perturbs what it watches (see that module), so it is off by default.
 """
 
 from __future__ import annotations
@@ -34,13 +39,27 @@ import time
 from pathlib import Path
 
 from firmware_model.errors import InputError
-from hil.benchmarks._stall_witness import overruns_in_stalls
+from hil.benchmarks._stall_witness import (
+    DEFAULT_PERIOD_S,
+    DEFAULT_THRESHOLD_S,
+    account,
+    stall_summary,
+    stall_text,
+    witnessed,
+)
 from hil.bus import BUS_GONE_ERRORS, DEFAULT_INTERFACE, BusSpec, close_bus, open_bus
 from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
 from hil.nodes.factory import DEFAULT_RT_PRIORITY, NodeOptions
 from hil.nodes.hosts import ProcessNodes
-from hil.placement import DEFAULT_PLACEMENT, PLACEMENTS, cpus_argv, pinned, plan_for
+from hil.placement import (
+    DEFAULT_PLACEMENT,
+    add_placement_argument,
+    available_cpus,
+    cpus_argv,
+    pinned,
+    plan_for,
+)
 from hil.run import RunConfig, run_hil
 from hil.run_summary import build_summary
 from hil.supervisor import Supervisor
@@ -51,6 +70,8 @@ DESCRIPTION = __doc__
 GOAL_RATIO = 1.25
 GOAL_P99_MS = 0.2
 WITNESS_EXTRA_S = 8.0  # the run's start (processes, warm-up) and end around the schedule
+WITNESS_PERIOD_MS = DEFAULT_PERIOD_S * 1e3
+WITNESS_THRESHOLD_MS = DEFAULT_THRESHOLD_S * 1e3
 BUS_LABELS = {"emb-mesh": "emb-mesh (unix sockets, no server)",
               "remote": "python-can-remote 127.0.0.1 (virtual)"}
 
@@ -69,12 +90,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare", nargs="*", default=["remote"], choices=sorted(MANAGED_BUSES),
                         metavar="BUS", help="also measure these buses in the same run "
                         "(default: remote; the goals are judged on the default bus)")
-    parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
-                        help="lockstep CPU placement, as `emb-hil run --placement` (default "
-                        f"{DEFAULT_PLACEMENT}); the round-trip baseline is placed the same way")
-    parser.add_argument("--no-witness", dest="witness", action="store_false",
-                        help="realtime: no stall witnesses (one idle top-priority task per CPU "
-                        "that tells which overruns the machine itself caused)")
+    add_placement_argument(parser, "; the round-trip baseline is placed the same way")
+    parser.add_argument("--witness", action="store_true",
+                        help="realtime: also run a stall witness per CPU (an idle SCHED_FIFO "
+                        "task above the nodes, hil/benchmarks/_stall_witness.py) and count the "
+                        "overruns that fall inside a stall of the machine; off by default: "
+                        "the witnesses' own wake-ups make the machine stall more often (measured)")
     parser.add_argument("--json", type=Path, default=None, metavar="PATH",
                         help="write the figures as JSON")
 
@@ -243,69 +264,6 @@ def timer_baseline(args: argparse.Namespace) -> dict:
     return json.loads(done.stdout)
 
 
-WITNESS_PRIORITY_BOOST = 10  # above every node, so only the kernel or the host can hold it
-
-
-class StallWitnesses:
-    """One hil.benchmarks._stall_witness process per CPU this process may use, for
-    ``duration_s``; :meth:`collect` waits for them and returns their JSON reports."""
-
-    def __init__(self, duration_s: float, rt_priority: int) -> None:
-        import os
-
-        prio = min(99, rt_priority + WITNESS_PRIORITY_BOOST) if rt_priority > 0 else 0
-        self.duration_s = duration_s
-        self.procs = [
-            subprocess.Popen(
-                [sys.executable, "-m", "hil.benchmarks._stall_witness", "--cpu", str(cpu),
-                 "--duration", repr(duration_s), "--rt-priority", str(prio)],
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            for cpu in sorted(os.sched_getaffinity(0))
-        ]
-
-    def collect(self) -> list[dict]:
-        reports = []
-        for proc in self.procs:
-            try:
-                out, err = proc.communicate(timeout=self.duration_s + 30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                out, err = proc.communicate()
-            if proc.returncode != 0:
-                raise RuntimeError(f"stall witness failed: {err.strip()[-300:]}")
-            reports.append(json.loads(out))
-        return reports
-
-    def stop(self) -> None:
-        for proc in self.procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-
-
-def stall_summary(reports: list[dict]) -> list[dict]:
-    return [{"cpu": w["cpu"], "scheduler": w["scheduler"], "count": w["stall_count"],
-             "per_s": w["stall_count"] / w["duration_s"], "worst_ms": w["worst_late_s"] * 1e3,
-             "duration_s": w["duration_s"]} for w in reports]
-
-
-def _stall_text(stalls: list[dict]) -> str:
-    return ", ".join(f"CPU {m['cpu']} {m['count']} ({m['per_s']:.1f}/s, worst {m['worst_ms']:.2f} ms)"
-                     for m in stalls)
-
-
-def attribute_overruns(timing: dict, witnesses: list[dict], period_s: float) -> dict:
-    """How many of a task's logged overruns overlap a stall of a witness (any CPU), and
-    how many would by chance (the witnesses' stall rate times the matching window)."""
-    stalls = [st for w in witnesses for st in w["stalls"]]
-    releases = timing.get("overrun_releases_s", [])
-    hits = overruns_in_stalls(releases, stalls, period_s)
-    window_s = 2 * period_s + (witnesses[0]["period_s"] if witnesses else 0.0)
-    rate = sum(w["stall_count"] / w["duration_s"] for w in witnesses)
-    return {"logged": len(releases), "in_a_machine_stall": sum(hits),
-            "chance_per_overrun": rate * window_s}
-
-
 def measure(args: argparse.Namespace) -> dict:
     if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
         raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
@@ -326,30 +284,23 @@ def measure(args: argparse.Namespace) -> dict:
     if args.realtime_duration > 0:
         print(f"bench hil: bare 1 kHz timer, {args.realtime_duration:.0f} s (the machine's "
               f"own jitter) ...", file=sys.stderr, flush=True)
-        witnesses = StallWitnesses(args.realtime_duration + 5.0, args.rt_priority) \
-            if args.witness else None
-        try:
-            out["realtime_timer_baseline"] = timer_baseline(args)
-            reports = witnesses.collect() if witnesses else []
-        finally:
-            if witnesses:
-                witnesses.stop()
-        if reports:  # the control: the machine's stalls with no HIL running
-            out["realtime_timer_baseline"]["machine_stalls"] = stall_summary(reports)
-            out["realtime_timer_baseline"]["overruns_in_machine_stalls"] = attribute_overruns(
-                out["realtime_timer_baseline"], reports, 1e-3)
+        cpus = available_cpus()
+        with witnessed(args.witness, args.realtime_duration + 5.0, args.rt_priority, cpus) as w:
+            baseline = timer_baseline(args)
+            reports = w.collect() if w else []
+        # the control: the machine's stalls with no HIL running
+        baseline["machine_stalls"] = stall_summary(reports)
+        baseline["witness_error"] = w.error if w else None
+        baseline["overruns_in_machine_stalls"] = account(baseline, reports, 1e-3)
+        out["realtime_timer_baseline"] = baseline
         print(f"bench hil: realtime {args.realtime_duration:.0f} s ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.realtime_duration,
                               rt_priority=args.rt_priority)
         cfg = RunConfig(options=options, mode="realtime", progress=True, progress_every_s=10.0)
-        witnesses = (StallWitnesses(args.realtime_duration + WITNESS_EXTRA_S, args.rt_priority)
-                     if args.witness else None)
-        try:
+        with witnessed(args.witness, args.realtime_duration + WITNESS_EXTRA_S, args.rt_priority,
+                       cpus) as w:
             result = run_hil(cfg)
-            reports = witnesses.collect() if witnesses else []
-        finally:
-            if witnesses:
-                witnesses.stop()
+            reports = w.collect() if w else []
         summary = build_summary(result, cfg, reference=True)
         ecu = summary["timing"].get("ecu", {})
         metrics = summary["metrics"]
@@ -369,8 +320,9 @@ def measure(args: argparse.Namespace) -> dict:
                 "tolerance_violations")},
             "fault_episodes": sum(1 for s in summary["ecu_state_history"] if s["state"] == "FAULT"),
             "machine_stalls": stall_summary(reports),
-            "ecu_overruns_in_machine_stalls": attribute_overruns(ecu, reports, options.period_s),
-            "plant_overruns_in_machine_stalls": attribute_overruns(
+            "witness_error": w.error if w else None,
+            "ecu_overruns_in_machine_stalls": account(ecu, reports, options.period_s),
+            "plant_overruns_in_machine_stalls": account(
                 summary["timing"].get("plant", {}), reports, options.period_s),
             "ecu_overruns_with_a_corner_overrun_within_5_ms": coincident(
                 ecu.get("overrun_releases_s", []),
@@ -411,6 +363,18 @@ def _bus_lines(label: str, fig: dict, c: dict[str, float]) -> list[str]:
     return lines
 
 
+def _attributed(acc: dict) -> str:
+    """The terminal form of :func:`hil.benchmarks._stall_witness.account`."""
+    if not acc.get("attributable"):
+        return f"not attributed ({acc.get('why')})"
+    text = (f"inside a machine stall: {acc['in_a_machine_stall']} of "
+            f"{acc['logged'] - acc['not_covered']} logged (by chance "
+            f"{acc['chance_per_overrun']:.3f} per overrun)")
+    if acc["not_covered"]:
+        text += f", {acc['not_covered']} outside the witnessed time"
+    return text
+
+
 def report_lines(fig: dict) -> list[str]:
     lines = [f"default bus: {fig['bus']}, scenario {fig['scenario']}"]
     for interface, bus_fig in fig["buses"].items():
@@ -432,9 +396,10 @@ def report_lines(fig: dict) -> list[str]:
             if b.get("machine_stalls"):
                 lines.append(
                     f"machine stalls meanwhile, no HIL running (the control): "
-                    f"{_stall_text(b['machine_stalls'])}; timer overruns inside one: "
-                    f"{b['overruns_in_machine_stalls']['in_a_machine_stall']} of "
-                    f"{b['overruns_in_machine_stalls']['logged']}")
+                    f"{stall_text(b['machine_stalls'])}; timer overruns "
+                    f"{_attributed(b['overruns_in_machine_stalls'])}")
+            if b.get("witness_error"):
+                lines.append(f"baseline: {b['witness_error']}")
         if e:
             lines.append(
                 f"realtime {r['duration_s']:.0f} s ({r['scheduler']}): ECU jitter p50 "
@@ -445,14 +410,15 @@ def report_lines(fig: dict) -> list[str]:
                 f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
             )
         if r.get("machine_stalls"):
-            stalls = _stall_text(r["machine_stalls"])
-            e_at, p_at = r["ecu_overruns_in_machine_stalls"], r["plant_overruns_in_machine_stalls"]
+            first = r["machine_stalls"][0]
             lines.append(
-                f"machine stalls in the same {r['machine_stalls'][0]['duration_s']:.0f} s (an idle "
-                f"{r['machine_stalls'][0]['scheduler']} witness per CPU, woken every 0.5 ms, late "
-                f"> 0.3 ms): {stalls}; overruns inside one: ECU {e_at['in_a_machine_stall']} of "
-                f"{e_at['logged']}, corner {p_at['in_a_machine_stall']} of {p_at['logged']} "
-                f"(by chance: {e_at['chance_per_overrun']:.3f} per overrun)")
+                f"machine stalls in the same {first['duration_s']:.0f} s (a {first['scheduler']} "
+                f"witness per CPU, woken every {WITNESS_PERIOD_MS:.4f} ms, late > "
+                f"{WITNESS_THRESHOLD_MS:.1f} ms): {stall_text(r['machine_stalls'])}; ECU overruns "
+                f"{_attributed(r['ecu_overruns_in_machine_stalls'])}; corner overruns "
+                f"{_attributed(r['plant_overruns_in_machine_stalls'])}")
+        if r.get("witness_error"):
+            lines.append(f"realtime: {r['witness_error']}")
         v = r["vs_closed_loop"]
         lines.append(
             f"realtime vs closed loop: {v['voltage_frames_differing']} voltage frames differ "

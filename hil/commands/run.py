@@ -11,7 +11,7 @@ from hil.bus import add_bus_arguments, spec_from_args
 from hil.canlog import log_format
 from hil.nodes.base import MODES
 from hil.nodes.factory import add_node_arguments, options_from_args
-from hil.placement import DEFAULT_PLACEMENT, PLACEMENTS
+from hil.placement import add_placement_argument
 from hil.run import RunConfig, run_hil
 from hil.run_summary import build_summary, plot, terminal_lines, write_json
 
@@ -58,10 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stall-timeout", type=float, default=10.0, metavar="S",
                         help="fail when no voltage frame arrives for this long (default 10 s)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
-                        help="CPUs of the processes: 'pair' (default) puts the corner and the "
-                        "ECU on one CPU in lockstep, the VCU and this process on the others "
-                        "(hil/placement.py); 'none' leaves it to the kernel")
+    add_placement_argument(parser)
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:

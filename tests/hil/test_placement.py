@@ -81,6 +81,7 @@ def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_fr
     placed, placed_summary = _lockstep("pair")
     free, free_summary = _lockstep("none")
     want = {role: ",".join(str(c) for c in sorted(cpus)) for role, cpus in plan.items()}
+    # the recorder's entry is what pinning it returned: the CPUs it ran on
     assert placed.placement == want and placed_summary["placement"] == want
     for role in ("plant", "ecu", "vcu"):
         assert placed.node_stats[role]["cpus"] == want.get(role, "any")
