@@ -5,7 +5,7 @@ other waits. A frame that wakes a process on another CPU costs a cross-CPU wake-
 interrupt to that CPU; on a VM, a halted vCPU woken through its host), one that wakes a
 process on the sender's own CPU only a context switch: on the 2-vCPU machine of this
 project the bare emb-mesh round trip was 0.04-0.055 ms with both ends on one CPU
-(`emb-hil bench hil`), 0.09-0.15 ms placed by the kernel and 0.12-0.13 ms pinned to two
+(`emb-hil bench hil`), 0.08-0.15 ms placed by the kernel and 0.12-0.13 ms pinned to two
 CPUs (a ping-pong script). So:
 
 * ``pair`` (the default): in lockstep the corner and the ECU share the first CPU this

@@ -261,7 +261,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
             # inherits them), restored when the run ends
             applied = stack.enter_context(pinned(plan.get(MONITOR)))
             if MONITOR in placement:
-                placement[MONITOR] = applied  # what the kernel granted, as the nodes report
+                placement[MONITOR] = applied  # what pinning gave ("any (...)" if refused)
             nodes.go(t0)
             _listen(cfg, mon_bus, monitor, log, nodes, alive_check)
             loop_wall_s = monitor.last_voltage_wall_s - t0

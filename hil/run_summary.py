@@ -33,9 +33,10 @@ Realtime tolerance (:data:`REALTIME_TOLERANCE`), from six realtime runs of paper
 the default bus on a shared, loaded 2-vCPU VM (2026-12-13): in the five runs without an
 ECU FAULT episode the differences to the closed loop were |dIAE| <= 4.2 %, |dRMSE| <=
 1.1 %, overshoot <= 1.2 pp, rise time 0 ms, steady-state error <= 65 N (0.65 % of
-10 kN), max |voltage| 0 V, settling time up to +0.31 s. A realtime run in which bus
-latency spikes tripped the ECU's sensor timeout (FAULT, 0 V until recovery; 1 of 6
-runs there) is outside the tolerance by design and says so.
+10 kN), max |voltage| 0 V, settling time up to +0.31 s. A realtime run in which a stall
+of the bus or of the machine tripped the ECU's sensor timeout (FAULT, 0 V until
+recovery; 1 of 6 runs there) can fall outside the tolerance, the FAULT being the
+designed reaction, and the summary says which.
 """
 
 from __future__ import annotations

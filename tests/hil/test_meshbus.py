@@ -320,3 +320,9 @@ def test_a_node_killed_after_joining_just_leaves_its_peers(tmp_path):
         assert bus.recv(0.2) is None  # reads the closed connection: the node left
         bus.send(_msg(0x101))  # no error
         assert bus.peer_count == 0
+
+
+def test_shutdown_stops_watching_its_listener(tmp_path):
+    bus = MeshBus(tmp_path)
+    bus.shutdown()
+    assert bus._joins.poll(0) == []  # a closed, still registered fd would report POLLNVAL

@@ -47,6 +47,8 @@ def test_parse_cpus_reads_lists_and_names_what_is_wrong():
         parse_cpus("0-1")
     with pytest.raises(InputError, match="CPU 4096 not available"):
         parse_cpus("4096")
+    with pytest.raises(InputError, match="expected at least one CPU number"):
+        parse_cpus(" , ")
 
 
 def test_pinned_runs_the_block_on_the_cpus_and_restores_them_even_on_error():
@@ -90,3 +92,19 @@ def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_fr
     assert placed.monitor.voltage_frames == free.monitor.voltage_frames
     assert placed_summary["voltage_frames_sha256"] == free_summary["voltage_frames_sha256"]
     assert os.sched_getaffinity(0) == before  # the recorder's pinning ended with its run
+
+
+def test_a_run_whose_own_pinning_is_refused_says_so_and_still_runs(monkeypatch):
+    """The recorder's entry is what pinning it gave, not what was planned."""
+    planned = plan_for("pair", "lockstep")
+
+    def refuse(_pid, _cpus):
+        raise OSError(22, "Invalid argument")
+
+    monkeypatch.setattr(os, "sched_setaffinity", refuse)  # this process only: the nodes pin
+    result, _ = _lockstep("pair")
+    if not planned:  # one CPU: nothing to place, nothing reported
+        assert result.placement == {}
+        return
+    assert result.placement["monitor"].startswith("any (") and "refused" in result.placement["monitor"]
+    assert result.node_stats["plant"]["cpus"] == result.placement["plant"]
