@@ -67,8 +67,9 @@ class PeriodStats:
     max_exec_s: float = 0.0
     overrun_releases_s: list[float] = field(default_factory=list)  # first OVERRUN_LOG of them
 
-    def record(self, release_s: float, start_s: float, end_s: float) -> None:
-        """One cycle released at ``release_s`` ran from ``start_s`` to ``end_s``."""
+    def record(self, release_s: float, start_s: float, end_s: float) -> bool:
+        """One cycle released at ``release_s`` ran from ``start_s`` to ``end_s``;
+        returns whether it overran its deadline."""
         self.cycles += 1
         self.starts_s.append(start_s)
         self.latencies_s.append(start_s - release_s)
@@ -77,6 +78,8 @@ class PeriodStats:
             self.overruns += 1
             if len(self.overrun_releases_s) < OVERRUN_LOG:
                 self.overrun_releases_s.append(release_s)
+            return True
+        return False
 
     def jitters_s(self) -> list[float]:
         s = self.starts_s
@@ -101,6 +104,58 @@ class PeriodStats:
             # run): lets overruns of different nodes be matched in time
             "overrun_releases_s": list(self.overrun_releases_s),
         }
+
+
+#: (wall s on the ``now`` clock, this thread's CPU s): a moment of a task cycle
+Moment = tuple[float, float]
+CAUSES = ("woke late", "held while spinning", "held during work", "long work")
+
+
+def overrun_cause(release_s: float, period_s: float, spin_s: float, spin_entry: Moment | None,
+                  start: Moment, end: Moment) -> dict[str, float | str]:
+    """Where the time of an overrun cycle went, from the task's own clocks (ms).
+
+    The task sleeps until ``spin_s`` before the release, then busy-waits (``spin_entry``:
+    when it began to, None when it never did, e.g. ``spin_s`` = 0), then works from
+    ``start`` to ``end``. This thread's CPU time (``time.thread_time``) advances only
+    while it runs; on Linux with CONFIG_PARAVIRT_TIME_ACCOUNTING time stolen by the
+    hypervisor does not count either. So:
+
+    * ``woke_late_ms``: how much later than planned (``release_s - spin_s``) it came
+      back from its sleep (to its busy-wait, or, when it never got to that, to its
+      work): the timer fired late,
+      the vCPU was not running, or the CPU was busy elsewhere (a non-preemptible
+      kernel, another task of the same priority);
+    * ``held_while_spinning_ms``: spin wall time not spent running (a runnable busy
+      loop that did not run: the host took the CPU, or another task did);
+    * ``held_during_work_ms``, ``work_cpu_ms``: the work's wall time not spent running,
+      and its CPU time.
+
+    ``cause`` names the largest of the four (:data:`CAUSES`).
+    """
+    wake_due = release_s - spin_s  # when it planned to be back from its sleep
+    woke = spin_entry[0] if spin_entry is not None else start[0]
+    woke_late = max(0.0, woke - wake_due)
+    held_spin = 0.0
+    if spin_entry is not None:
+        held_spin = max(0.0, (start[0] - spin_entry[0]) - (start[1] - spin_entry[1]))
+    work_cpu = max(0.0, end[1] - start[1])
+    held_work = max(0.0, (end[0] - start[0]) - work_cpu)
+    parts = dict(zip(CAUSES, (woke_late, held_spin, held_work, work_cpu), strict=True))
+    return {
+        "release_s": release_s,
+        "late_ms": (end[0] - release_s - period_s) * 1e3,  # past the deadline
+        "woke_late_ms": woke_late * 1e3,
+        "held_while_spinning_ms": held_spin * 1e3,
+        "held_during_work_ms": held_work * 1e3,
+        "work_cpu_ms": work_cpu * 1e3,
+        "cause": max(parts, key=parts.__getitem__),
+    }
+
+
+def count_causes(causes: list[dict]) -> dict[str, int]:
+    """How many of the diagnosed overruns each cause explains best."""
+    return {c: sum(1 for d in causes if d["cause"] == c) for c in CAUSES}
 
 
 def sleep_then_spin(now: Now = time.perf_counter, spin_s: float = 2e-4) -> Wait:
@@ -137,6 +192,8 @@ class RealtimeClock:
         self.cycle = 0  # schedule slot of the next release
         self.missed_releases = 0
         self.stats = PeriodStats(period_s)
+        #: the last cycle run: (slot, release, start, end, overran), times on ``now``
+        self.last: tuple[int, float, float, float, bool] | None = None
 
     def start(self, t0_s: float | None = None) -> None:
         """Fix the schedule origin (default: now); cycle 0 is released at t0."""
@@ -165,7 +222,9 @@ class RealtimeClock:
         self.wait(release)
         start = self.now()
         result = work(self.cycle)
-        self.stats.record(release, start, self.now())
+        end = self.now()
+        overran = self.stats.record(release, start, end)
+        self.last = (self.cycle, release, start, end, overran)
         self.cycle += 1
         return result
 

@@ -16,7 +16,9 @@ nodes report (their frame counts, E2E/timeout counters and task timing):
   layer's own counts (``receiver_checks``: E2E errors, range/length errors, cycles
   timed out, valid frames);
 * ``ecu_state_history``: ECU_Status state transitions (cycle, time, state);
-* ``timing``: realtime period jitter p50/p99/max, release latency, overruns per node;
+* ``timing``: realtime period jitter p50/p99/max, release latency, overruns per node,
+  the first overruns diagnosed from the task's own clocks (``overrun_causes``,
+  :func:`hil.clock.overrun_cause`);
 * ``voltage_frames_sha256``: digest of the ECU_VoltageCmd payload sequence (two
   lockstep runs of one scenario give the same digest);
 * ``wall_s``, ``sim_s``, ``sim_s_per_wall_s``;
@@ -309,6 +311,14 @@ def write_json(summary: dict[str, Any], path: Path) -> None:
     Path(path).write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n")
 
 
+def cause_text(timing: dict) -> str:
+    """``" (woke late 3, long work 1)"``: the diagnosed overruns by cause (hil.clock)."""
+    causes = {c: n for c, n in (timing.get("overrun_causes") or {}).items() if n}
+    if not causes:
+        return ""
+    return " (" + ", ".join(f"{c} {n}" for c, n in causes.items()) + ")"
+
+
 def terminal_lines(summary: dict[str, Any]) -> list[str]:
     """A few human lines for stderr/stdout."""
     lines = [
@@ -336,7 +346,7 @@ def terminal_lines(summary: dict[str, Any]) -> list[str]:
         lines.append(
             f"timing {role}: period {t['period_ms']:.1f} ms  jitter p50 {t['jitter_p50_ms']:.3f} "
             f"p99 {t['jitter_p99_ms']:.3f} max {t['jitter_max_ms']:.3f} ms  "
-            f"overruns {t['overruns']}/{t['cycles']}"
+            f"overruns {t['overruns']}/{t['cycles']}{cause_text(t)}"
         )
     m = summary.get("metrics") or {}
     if m.get("bus"):

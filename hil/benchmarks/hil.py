@@ -61,7 +61,7 @@ from hil.placement import (
     plan_for,
 )
 from hil.run import RunConfig, run_hil
-from hil.run_summary import build_summary
+from hil.run_summary import build_summary, cause_text
 from hil.supervisor import Supervisor
 
 NAME = "hil"
@@ -406,7 +406,8 @@ def report_lines(fig: dict) -> list[str]:
                 f"{e['jitter_p50_ms']:.3f} p99 {e['jitter_p99_ms']:.3f} max {e['jitter_max_ms']:.3f} ms, "
                 f"overruns {e['overruns']} ({r['ecu_overruns_with_a_corner_overrun_within_5_ms']} of "
                 f"the first {len(e.get('overrun_releases_s', []))} logged within 5 ms of a corner "
-                f"overrun), missed releases {e['missed_releases']} of {e['cycles']} "
+                f"overrun; by cause{cause_text(e) or ' (none diagnosed)'}), missed releases "
+                f"{e['missed_releases']} of {e['cycles']} "
                 f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
             )
         if r.get("machine_stalls"):

@@ -29,7 +29,7 @@ import can
 from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
 from hil.bus import BUS_GONE_ERRORS
-from hil.clock import RealtimeClock, without_gc_pauses
+from hil.clock import OVERRUN_LOG, RealtimeClock, count_causes, overrun_cause, without_gc_pauses
 
 MODES = ("lockstep", "realtime")
 
@@ -94,6 +94,7 @@ class NodeRunner:
         spin_s: float = 0.0,
         exit_when_finished: bool = False,
         now: Callable[[], float] = time.perf_counter,
+        cpu_now: Callable[[], float] = time.thread_time,
     ) -> None:
         self.node = node
         self.bus = bus
@@ -103,11 +104,15 @@ class NodeRunner:
         self.spin_s = spin_s
         self.exit_when_finished = exit_when_finished
         self.now = now
+        self.cpu_now = cpu_now  # this thread's CPU time (s): the overrun diagnosis
         self.sent: Counter[int] = Counter()
         self.received: Counter[int] = Counter()
         self.clock: RealtimeClock | None = None
         self.t0_s: float | None = None  # start of the run on the ``now`` clock
         self._pending: list[CanFrame] = []
+        self._spin_entry: tuple[float, float] | None = None  # this cycle's busy-wait began
+        self._start_cpu_s = 0.0  # this thread's CPU time when the cycle's work began
+        self.overrun_causes: list[dict] = []  # the first OVERRUN_LOG overruns, diagnosed
 
     # -- bus I/O (the only place that touches the bus) -----------------------------
     def _send(self, frames: list[CanFrame]) -> None:
@@ -154,7 +159,9 @@ class NodeRunner:
                 self._send(self.node.on_frame(frame))
 
     def _drain_until(self, deadline_s: float) -> None:
-        """Collect received frames until ``deadline_s``; busy-poll the last spin_s."""
+        """Collect received frames until ``deadline_s``; busy-poll the last spin_s
+        (noting when the busy-poll began, for the overrun diagnosis)."""
+        self._spin_entry = None
         while True:
             remaining = deadline_s - self.now()
             if remaining <= 0:
@@ -162,6 +169,8 @@ class NodeRunner:
             if remaining > self.spin_s:
                 frame = self._recv(min(remaining - self.spin_s, self.poll_s))
             else:
+                if self._spin_entry is None:
+                    self._spin_entry = (self.now(), self.cpu_now())
                 frame = self._recv(0.0)
             if frame is not None:
                 self._pending.append(frame)
@@ -169,8 +178,18 @@ class NodeRunner:
                 return
 
     def _tick(self, _cycle: int) -> None:
+        self._start_cpu_s = self.cpu_now()
         rx, self._pending = self._pending, []
         self._send(self.node.tick(rx))
+
+    def _diagnose(self, clock: RealtimeClock) -> None:
+        """After a cycle the clock counted as an overrun: where its time went."""
+        if clock.last is None or not clock.last[4] or len(self.overrun_causes) >= OVERRUN_LOG:
+            return
+        slot, release, start_s, end_s, _ = clock.last
+        self.overrun_causes.append({"cycle": slot, **overrun_cause(
+            release, clock.period_s, self.spin_s, self._spin_entry,
+            (start_s, self._start_cpu_s), (end_s, self.cpu_now()))})
 
     def run_realtime(self, t0_s: float | None = None) -> None:
         """Run ``node.tick`` every ``node.period_s`` of wall time until stopped.
@@ -194,6 +213,7 @@ class NodeRunner:
                 if self.node.finished:
                     break
                 clock.run_cycle(self._tick)
+                self._diagnose(clock)
         # done: keep receiving (and counting) until stopped, no more task cycles
         while not self.exit_when_finished and not self.stop.is_set() and self.now() < deadline:
             self._drain_until(self.now() + self.poll_s)
@@ -216,5 +236,7 @@ class NodeRunner:
             out["timing"] = {
                 **self.clock.stats.summary(),
                 "missed_releases": self.clock.missed_releases,
+                "overrun_causes": count_causes(self.overrun_causes),
+                "overruns_diagnosed": self.overrun_causes,
             }
         return out

@@ -257,6 +257,12 @@ def test_realtime_run_reports_timing_and_accounts_for_every_frame(tmp_path):
     assert ecu["cycles"] == 300 and ecu["period_ms"] == 1.0
     assert 0 <= ecu["jitter_p50_ms"] <= ecu["jitter_p99_ms"] <= ecu["jitter_max_ms"]
     assert {"overruns", "missed_releases", "latency_p99_ms"} <= set(ecu)
+    # every counted overrun (up to the logged 50) is diagnosed, by exactly one cause
+    from hil.clock import CAUSES, OVERRUN_LOG
+
+    assert set(ecu["overrun_causes"]) == set(CAUSES)
+    assert sum(ecu["overrun_causes"].values()) == len(ecu["overruns_diagnosed"]) == min(
+        ecu["overruns"], OVERRUN_LOG)
     assert summary["timing"]["plant"]["cycles"] == 301  # 300 sends + the last voltage applied
     for key, f in summary["frames"].items():
         # the bus loses nothing: the monitor and every receiver saw all sent frames
