@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -106,47 +107,60 @@ class PeriodStats:
         }
 
 
-#: (wall s on the ``now`` clock, this thread's CPU s): a moment of a task cycle
-Moment = tuple[float, float]
-CAUSES = ("woke late", "held while spinning", "held during work", "long work")
+#: a moment of a task cycle: (wall s on the ``now`` clock, this thread's CPU s, the
+#: thread's run-queue wait so far in s, or None where the kernel does not tell)
+Moment = tuple[float, float, float | None]
+CAUSES = ("previous cycle late", "slept late", "runnable, not run", "held while spinning",
+          "held during work", "long work")
 
 
-def overrun_cause(release_s: float, period_s: float, spin_s: float, spin_entry: Moment | None,
-                  start: Moment, end: Moment) -> dict[str, float | str]:
+def overrun_cause(release_s: float, period_s: float, spin_s: float, prev_end: Moment | None,
+                  spin_entry: Moment | None, start: Moment, end: Moment) -> dict:
     """Where the time of an overrun cycle went, from the task's own clocks (ms).
 
-    The task sleeps until ``spin_s`` before the release, then busy-waits (``spin_entry``:
-    when it began to, None when it never did, e.g. ``spin_s`` = 0), then works from
-    ``start`` to ``end``. This thread's CPU time (``time.thread_time``) advances only
-    while it runs; on Linux with CONFIG_PARAVIRT_TIME_ACCOUNTING time stolen by the
-    hypervisor does not count either. So:
+    The task ends its previous cycle (``prev_end``), sleeps until ``spin_s`` before the
+    release, busy-waits (``spin_entry``: when it began to; None when it never did, e.g.
+    ``spin_s`` = 0 or back from its sleep after the release), then works from ``start``
+    to ``end``. Its CPU time (``time.thread_time``) advances only while it runs (on
+    Linux with CONFIG_PARAVIRT_TIME_ACCOUNTING, time stolen by the hypervisor does not
+    count; interrupt time does without CONFIG_IRQ_TIME_ACCOUNTING); its run-queue wait
+    (schedstat ``run_delay``) while it was runnable but another task had the CPU. So,
+    against the planned wake-up ``release_s - spin_s``:
 
-    * ``woke_late_ms``: how much later than planned (``release_s - spin_s``) it came
-      back from its sleep (to its busy-wait, or, when it never got to that, to its
-      work): the timer fired late,
-      the vCPU was not running, or the CPU was busy elsewhere (a non-preemptible
-      kernel, another task of the same priority);
-    * ``held_while_spinning_ms``: spin wall time not spent running (a runnable busy
-      loop that did not run: the host took the CPU, or another task did);
-    * ``held_during_work_ms``, ``work_cpu_ms``: the work's wall time not spent running,
-      and its CPU time.
+    * ``previous_cycle_late_ms``: the previous cycle itself ended after it;
+    * ``slept_late_ms``: back from the sleep later than planned while not runnable: its
+      timer fired late, or the vCPU was not running;
+    * ``runnable_not_run_ms``: back later because, runnable, it waited for the CPU (a
+      task of equal or higher priority, a kernel that does not preempt, the kernel's
+      server for normal tasks);
+    * ``held_while_spinning_ms`` (None without a busy-wait), ``held_during_work_ms``:
+      wall time not spent running (the host took the vCPU, or another task did);
+      ``work_cpu_ms``: the work's CPU time.
 
-    ``cause`` names the largest of the four (:data:`CAUSES`).
+    ``cause`` names the largest part (:data:`CAUSES`).
     """
-    wake_due = release_s - spin_s  # when it planned to be back from its sleep
-    woke = spin_entry[0] if spin_entry is not None else start[0]
-    woke_late = max(0.0, woke - wake_due)
-    held_spin = 0.0
+    wake_due = release_s - spin_s
+    woke = spin_entry if spin_entry is not None else start
+    prev_end_s = prev_end[0] if prev_end is not None else wake_due
+    carried = max(0.0, min(woke[0], prev_end_s) - wake_due)
+    late = max(0.0, woke[0] - max(wake_due, prev_end_s))
+    waited = 0.0
+    if prev_end is not None and prev_end[2] is not None and woke[2] is not None:
+        waited = min(late, max(0.0, woke[2] - prev_end[2]))
+    held_spin = None
     if spin_entry is not None:
         held_spin = max(0.0, (start[0] - spin_entry[0]) - (start[1] - spin_entry[1]))
     work_cpu = max(0.0, end[1] - start[1])
     held_work = max(0.0, (end[0] - start[0]) - work_cpu)
-    parts = dict(zip(CAUSES, (woke_late, held_spin, held_work, work_cpu), strict=True))
+    parts = dict(zip(CAUSES, (carried, late - waited, waited, held_spin or 0.0, held_work,
+                              work_cpu), strict=True))
     return {
         "release_s": release_s,
         "late_ms": (end[0] - release_s - period_s) * 1e3,  # past the deadline
-        "woke_late_ms": woke_late * 1e3,
-        "held_while_spinning_ms": held_spin * 1e3,
+        "previous_cycle_late_ms": carried * 1e3,
+        "slept_late_ms": (late - waited) * 1e3,
+        "runnable_not_run_ms": waited * 1e3,
+        "held_while_spinning_ms": None if held_spin is None else held_spin * 1e3,
         "held_during_work_ms": held_work * 1e3,
         "work_cpu_ms": work_cpu * 1e3,
         "cause": max(parts, key=parts.__getitem__),
@@ -156,6 +170,31 @@ def overrun_cause(release_s: float, period_s: float, spin_s: float, spin_entry: 
 def count_causes(causes: list[dict]) -> dict[str, int]:
     """How many of the diagnosed overruns each cause explains best."""
     return {c: sum(1 for d in causes if d["cause"] == c) for c in CAUSES}
+
+
+class RunQueueWait:
+    """The calling thread's run-queue wait so far (s), from ``/proc/thread-self/schedstat``
+    (Linux, CONFIG_SCHED_INFO; its second field, ns); None where it cannot be read. Open
+    it on the thread it is to measure; one ``pread`` per call (about 1.3 us)."""
+
+    def __init__(self) -> None:
+        try:
+            self._fd: int | None = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        except OSError:
+            self._fd = None
+
+    def __call__(self) -> float | None:
+        if self._fd is None:
+            return None
+        try:
+            return int(os.pread(self._fd, 96, 0).split()[1]) * 1e-9
+        except (OSError, IndexError, ValueError):
+            return None
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
 
 def sleep_then_spin(now: Now = time.perf_counter, spin_s: float = 2e-4) -> Wait:

@@ -29,7 +29,15 @@ import can
 from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
 from hil.bus import BUS_GONE_ERRORS
-from hil.clock import OVERRUN_LOG, RealtimeClock, count_causes, overrun_cause, without_gc_pauses
+from hil.clock import (
+    OVERRUN_LOG,
+    Moment,
+    RealtimeClock,
+    RunQueueWait,
+    count_causes,
+    overrun_cause,
+    without_gc_pauses,
+)
 
 MODES = ("lockstep", "realtime")
 
@@ -95,6 +103,7 @@ class NodeRunner:
         exit_when_finished: bool = False,
         now: Callable[[], float] = time.perf_counter,
         cpu_now: Callable[[], float] = time.thread_time,
+        run_queue_wait: Callable[[], float | None] | None = None,
     ) -> None:
         self.node = node
         self.bus = bus
@@ -105,13 +114,16 @@ class NodeRunner:
         self.exit_when_finished = exit_when_finished
         self.now = now
         self.cpu_now = cpu_now  # this thread's CPU time (s): the overrun diagnosis
+        # this thread's run-queue wait (s); None: a RunQueueWait opened by run_realtime
+        self.run_queue_wait = run_queue_wait
         self.sent: Counter[int] = Counter()
         self.received: Counter[int] = Counter()
         self.clock: RealtimeClock | None = None
         self.t0_s: float | None = None  # start of the run on the ``now`` clock
         self._pending: list[CanFrame] = []
-        self._spin_entry: tuple[float, float] | None = None  # this cycle's busy-wait began
-        self._start_cpu_s = 0.0  # this thread's CPU time when the cycle's work began
+        self._spin_entry: Moment | None = None  # this cycle's busy-wait began
+        self._start: tuple[float, float | None] = (0.0, None)  # work began: CPU s, wait s
+        self._prev_end: Moment | None = None  # the previous cycle ended
         self.overrun_causes: list[dict] = []  # the first OVERRUN_LOG overruns, diagnosed
 
     # -- bus I/O (the only place that touches the bus) -----------------------------
@@ -170,26 +182,33 @@ class NodeRunner:
                 frame = self._recv(min(remaining - self.spin_s, self.poll_s))
             else:
                 if self._spin_entry is None:
-                    self._spin_entry = (self.now(), self.cpu_now())
+                    self._spin_entry = (self.now(), self.cpu_now(), self._waited())
                 frame = self._recv(0.0)
             if frame is not None:
                 self._pending.append(frame)
             if self.stop.is_set():
                 return
 
+    def _waited(self) -> float | None:
+        return self.run_queue_wait() if self.run_queue_wait is not None else None
+
     def _tick(self, _cycle: int) -> None:
-        self._start_cpu_s = self.cpu_now()
+        self._start = (self.cpu_now(), self._waited())
         rx, self._pending = self._pending, []
         self._send(self.node.tick(rx))
 
     def _diagnose(self, clock: RealtimeClock) -> None:
-        """After a cycle the clock counted as an overrun: where its time went."""
-        if clock.last is None or not clock.last[4] or len(self.overrun_causes) >= OVERRUN_LOG:
+        """After each cycle: keep where it ended; if the clock counted it as an overrun,
+        where its time went (hil.clock.overrun_cause)."""
+        if clock.last is None:
             return
-        slot, release, start_s, end_s, _ = clock.last
-        self.overrun_causes.append({"cycle": slot, **overrun_cause(
-            release, clock.period_s, self.spin_s, self._spin_entry,
-            (start_s, self._start_cpu_s), (end_s, self.cpu_now()))})
+        slot, release, start_s, end_s, overran = clock.last
+        end = (end_s, self.cpu_now(), self._waited())
+        if overran and len(self.overrun_causes) < OVERRUN_LOG:
+            self.overrun_causes.append({"cycle": slot, **overrun_cause(
+                release, clock.period_s, self.spin_s, self._prev_end, self._spin_entry,
+                (start_s, *self._start), end)})
+        self._prev_end = end
 
     def run_realtime(self, t0_s: float | None = None) -> None:
         """Run ``node.tick`` every ``node.period_s`` of wall time until stopped.
@@ -208,12 +227,20 @@ class NodeRunner:
         phase = getattr(self.node, "phase_s", 0.0)
         clock.start((self.now() if t0_s is None else t0_s) + phase)
         deadline = clock.t0_s + self.max_wall_s  # type: ignore[operator]
-        with without_gc_pauses():  # the task loop creates no reference cycles
-            while not self.stop.is_set() and self.now() < deadline:
-                if self.node.finished:
-                    break
-                clock.run_cycle(self._tick)
-                self._diagnose(clock)
+        own_wait = self.run_queue_wait is None  # opened here: it measures this thread
+        if own_wait:
+            self.run_queue_wait = RunQueueWait()
+        try:
+            with without_gc_pauses():  # the task loop creates no reference cycles
+                while not self.stop.is_set() and self.now() < deadline:
+                    if self.node.finished:
+                        break
+                    clock.run_cycle(self._tick)
+                    self._diagnose(clock)
+        finally:
+            if own_wait:
+                self.run_queue_wait.close()  # type: ignore[union-attr]
+                self.run_queue_wait = None
         # done: keep receiving (and counting) until stopped, no more task cycles
         while not self.exit_when_finished and not self.stop.is_set() and self.now() < deadline:
             self._drain_until(self.now() + self.poll_s)
