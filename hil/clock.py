@@ -115,7 +115,8 @@ CAUSES = ("previous cycle late", "slept late", "runnable, not run", "held while 
 
 
 def overrun_cause(release_s: float, period_s: float, spin_s: float, prev_end: Moment | None,
-                  spin_entry: Moment | None, start: Moment, end: Moment) -> dict:
+                  spin_entry: Moment | None, start: Moment, end: Moment,
+                  sleep_wait_s: float | None = None) -> dict:
     """Where the time of an overrun cycle went, from the task's own clocks (ms).
 
     The task ends its previous cycle (``prev_end``), sleeps until ``spin_s`` before the
@@ -132,12 +133,18 @@ def overrun_cause(release_s: float, period_s: float, spin_s: float, prev_end: Mo
       timer fired late, or the vCPU was not running;
     * ``runnable_not_run_ms``: back later because, runnable, it waited for the CPU (a
       task of equal or higher priority, a kernel that does not preempt, the kernel's
-      server for normal tasks);
+      server for normal tasks): the run-queue wait since its last sleep began
+      (``sleep_wait_s``: the wait counter then; else since ``prev_end``, an upper bound);
     * ``held_while_spinning_ms`` (None without a busy-wait), ``held_during_work_ms``:
       wall time not spent running (the host took the vCPU, or another task did);
       ``work_cpu_ms``: the work's CPU time.
 
-    ``cause`` names the largest part (:data:`CAUSES`).
+    The parts cover the whole span from the planned wake-up to the end of the work, so
+    "slept late" counts from ``spin_s`` before the release and "long work" includes the
+    cycle's normal work; they add up to ``late_ms`` + the period + ``spin_s`` less the
+    busy-wait's own CPU. ``cause`` names the largest part (:data:`CAUSES`). A thread
+    waiting for Python's GIL (nodes as threads, ``--bus virtual``) or blocked in a send
+    sleeps as far as the kernel knows: that shows as slept late or held.
     """
     wake_due = release_s - spin_s
     woke = spin_entry if spin_entry is not None else start
@@ -145,8 +152,9 @@ def overrun_cause(release_s: float, period_s: float, spin_s: float, prev_end: Mo
     carried = max(0.0, min(woke[0], prev_end_s) - wake_due)
     late = max(0.0, woke[0] - max(wake_due, prev_end_s))
     waited = 0.0
-    if prev_end is not None and prev_end[2] is not None and woke[2] is not None:
-        waited = min(late, max(0.0, woke[2] - prev_end[2]))
+    since = sleep_wait_s if sleep_wait_s is not None else (prev_end[2] if prev_end else None)
+    if since is not None and woke[2] is not None:
+        waited = min(late, max(0.0, woke[2] - since))
     held_spin = None
     if spin_entry is not None:
         held_spin = max(0.0, (start[0] - spin_entry[0]) - (start[1] - spin_entry[1]))

@@ -123,6 +123,8 @@ class NodeRunner:
         self._pending: list[CanFrame] = []
         self._spin_entry: Moment | None = None  # this cycle's busy-wait began
         self._start: tuple[float, float | None] = (0.0, None)  # work began: CPU s, wait s
+        self._end: tuple[float, float | None] = (0.0, None)  # work ended: CPU s, wait s
+        self._sleep_wait: float | None = None  # run-queue wait when the last sleep began
         self._prev_end: Moment | None = None  # the previous cycle ended
         self.overrun_causes: list[dict] = []  # the first OVERRUN_LOG overruns, diagnosed
 
@@ -174,11 +176,13 @@ class NodeRunner:
         """Collect received frames until ``deadline_s``; busy-poll the last spin_s
         (noting when the busy-poll began, for the overrun diagnosis)."""
         self._spin_entry = None
+        self._sleep_wait = None
         while True:
             remaining = deadline_s - self.now()
             if remaining <= 0:
                 return
             if remaining > self.spin_s:
+                self._sleep_wait = self._waited()
                 frame = self._recv(min(remaining - self.spin_s, self.poll_s))
             else:
                 if self._spin_entry is None:
@@ -196,6 +200,7 @@ class NodeRunner:
         self._start = (self.cpu_now(), self._waited())
         rx, self._pending = self._pending, []
         self._send(self.node.tick(rx))
+        self._end = (self.cpu_now(), self._waited())  # just before the clock's end time
 
     def _diagnose(self, clock: RealtimeClock) -> None:
         """After each cycle: keep where it ended; if the clock counted it as an overrun,
@@ -203,11 +208,11 @@ class NodeRunner:
         if clock.last is None:
             return
         slot, release, start_s, end_s, overran = clock.last
-        end = (end_s, self.cpu_now(), self._waited())
+        end = (end_s, *self._end)
         if overran and len(self.overrun_causes) < OVERRUN_LOG:
             self.overrun_causes.append({"cycle": slot, **overrun_cause(
                 release, clock.period_s, self.spin_s, self._prev_end, self._spin_entry,
-                (start_s, *self._start), end)})
+                (start_s, *self._start), end, self._sleep_wait)})
         self._prev_end = end
 
     def run_realtime(self, t0_s: float | None = None) -> None:
@@ -232,6 +237,8 @@ class NodeRunner:
             self.run_queue_wait = RunQueueWait()
         try:
             with without_gc_pauses():  # the task loop creates no reference cycles
+                # the set-up above is not the first cycle's: it starts from here
+                self._prev_end = (self.now(), self.cpu_now(), self._waited())
                 while not self.stop.is_set() and self.now() < deadline:
                     if self.node.finished:
                         break

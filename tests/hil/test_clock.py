@@ -72,6 +72,12 @@ def test_overrun_cause_tells_each_way_a_cycle_can_lose_its_time():
                            (10.00105, 5.00015, 0.5011))
     assert waited["cause"] == "runnable, not run" and abs(waited["runnable_not_run_ms"] - 1.1) < 1e-6
     assert abs(waited["slept_late_ms"] - 0.1) < 1e-6
+    # 0.3 ms of queueing at a frame's wake-up before the sleep, then a timer 1.2 ms late:
+    # counted from the last sleep's start, the queueing is not taken for a late wake
+    frame_wait = overrun_cause(10.0, T, spin, prev, (10.0009, 5.0, 0.5003), (10.00095, 5.00005, 0.5003),
+                               (10.00105, 5.00015, 0.5003), sleep_wait_s=0.5003)
+    assert frame_wait["cause"] == "slept late" and abs(frame_wait["slept_late_ms"] - 1.2) < 1e-6
+    assert frame_wait["runnable_not_run_ms"] == 0.0
     # the previous cycle ended 1.1 ms after this one's planned wake; no sleep, no spin
     carried = overrun_cause(10.0, T, spin, (10.0008, 5.0, 0.5), None, (10.00081, 5.00001, 0.5),
                             (10.00105, 5.00025, 0.5))
@@ -100,7 +106,8 @@ def test_overrun_cause_tells_each_way_a_cycle_can_lose_its_time():
 
 def test_a_realtime_runner_diagnoses_its_overruns_on_its_own_clocks():
     """Fake wall, CPU and run-queue clocks: cycle 2's work blocks 1.5 ms without CPU;
-    cycle 4 waits 1.2 ms for the CPU after its timer; cycle 3 is late only because 2 was."""
+    cycle 4 waits 1.2 ms for the CPU after its timer. (Cycle 3 starts late but ends in
+    time: not an overrun.)"""
     import threading
 
     from hil.nodes.base import NodeRunner
@@ -156,3 +163,36 @@ def test_a_realtime_runner_diagnoses_its_overruns_on_its_own_clocks():
     assert 1.19 < by_cycle[4]["runnable_not_run_ms"] < 1.21
     counts = runner.stats()["timing"]["overrun_causes"]
     assert counts["held during work"] == 1 and counts["runnable, not run"] == 1
+
+
+def test_run_queue_wait_reads_this_threads_counter_and_never_goes_back(monkeypatch):
+    import os
+    import threading
+
+    from hil.clock import RunQueueWait
+
+    values = []
+
+    def worker():
+        wait = RunQueueWait()
+        try:
+            values.append(wait())
+            values.append(wait())
+            native = threading.get_native_id()
+            with open(f"/proc/self/task/{native}/schedstat") as f:
+                values.append(int(f.read().split()[1]) * 1e-9)
+            values.append(wait())
+        finally:
+            wait.close()
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join(10)
+    first, second, direct, third = values
+    assert first is not None and 0.0 <= first <= second <= direct <= third  # this thread's
+
+    def refuse(*_args, **_kwargs):
+        raise OSError(2, "No such file")
+
+    monkeypatch.setattr(os, "open", refuse)
+    assert RunQueueWait()() is None  # where the kernel does not tell
