@@ -18,7 +18,7 @@ from typing import Protocol
 
 from hil.bus import BusSpec
 from hil.bus_server import RemoteBusServer
-from hil.leftovers import STALE_AFTER_S, pid_alive, sweep  # noqa: F401 (STALE_AFTER_S: re-exported)
+from hil.leftovers import pid_alive, sweep
 from hil.supervisor import Child, Supervisor
 
 
@@ -50,7 +50,7 @@ def _has_live_node(directory: Path) -> bool:
 
 def sweep_stale_meshes(root: str | None = None, now_s: float | None = None) -> list[Path]:
     """Remove mesh directories left by runs that were killed with SIGKILL (their own
-    cleanup never ran): older than ``STALE_AFTER_S`` and no process of their node
+    cleanup never ran): older than ``hil.leftovers.STALE_AFTER_S`` and no process of their node
     sockets alive (:func:`hil.leftovers.sweep`). Returns what was removed."""
     return sweep(MESH_PREFIX, _has_live_node, root, now_s)
 

@@ -307,9 +307,8 @@ class MeshBus(can.BusABC):
                     self._flush(sock.fileno())
                 if self._listener in readable:
                     self._accept()
-            if self._held or self._catch_all:
-                if self._held or readable:
-                    self._drain(None)
+            if self._held or (self._catch_all and readable):
+                self._drain(None)
             elif readable:
                 self._drain([s.fileno() for s in readable if s is not self._listener])
             if self._rx:

@@ -87,7 +87,8 @@ class RunResult:
     exit_code: int = 0
     loop_wall_s: float = 0.0  # from the start signal to the last voltage frame
     phases_s: dict[str, float] | None = None  # start (server, nodes ready), stop
-    placement: dict[str, str] | None = None  # role -> CPUs asked for (hil.placement)
+    # role -> CPUs (hil.placement): the nodes' as planned, this process's as applied
+    placement: dict[str, str] | None = None
 
 
 START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal

@@ -112,7 +112,8 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
     finally:
         if args.stats is not None:
             tmp = args.stats.with_suffix(".tmp")
-            tmp.write_text(json.dumps({**runner.stats(), "scheduler": scheduler, "cpus": placed}, indent=1))
+            stats = {**runner.stats(), "scheduler": scheduler, "cpus": placed}
+            tmp.write_text(json.dumps(stats, indent=1))
             tmp.replace(args.stats)
         close_bus(bus)
     return code

@@ -87,3 +87,12 @@ def test_shipped_profiles_resolve_to_their_interface():
         kwargs = bus_kwargs(BusSpec(interface="config", config_file=str(path)), None)
         assert kwargs["interface"] in can.VALID_INTERFACES, path.name
         assert kwargs["channel"] is not None, path.name
+
+
+def test_every_managed_interface_has_a_manager_and_no_other():
+    """hil.bus names the interfaces a command owns (it cannot import hil.managed_bus,
+    which imports it); the registry of managers must list exactly those."""
+    from hil.bus import MANAGED_INTERFACES
+    from hil.managed_bus import MANAGED_BUSES
+
+    assert sorted(MANAGED_BUSES) == sorted(MANAGED_INTERFACES)

@@ -240,7 +240,8 @@ def test_send_from_one_thread_while_a_notifier_receives_keeps_every_frame_whole(
 
 
 def test_leftovers_of_killed_runs_are_swept_live_and_young_meshes_kept(tmp_path):
-    from hil.managed_bus import MESH_PREFIX, STALE_AFTER_S, sweep_stale_meshes
+    from hil.leftovers import STALE_AFTER_S
+    from hil.managed_bus import MESH_PREFIX, sweep_stale_meshes
 
     dead, live, young = (tmp_path / f"{MESH_PREFIX}{n}" for n in ("dead", "live", "young"))
     for d in (dead, live, young):
