@@ -94,6 +94,12 @@ _RUNNING = frozenset({EcuState.ACTIVE, EcuState.DEGRADED})
 _FRAME_CAP = 1_000_000
 
 
+def _count_up(count: int) -> int:
+    """``count + 1``, saturated at ``_FRAME_CAP``: the ECU's frame and cycle counters
+    stop there, as a fixed-width counter of the shipped ECU saturates instead of wrapping."""
+    return min(count + 1, _FRAME_CAP)
+
+
 class RawController(Protocol):
     """Any controller with an integer step: raw force error (1 N) -> raw voltage (0.01 V)."""
 
@@ -192,13 +198,13 @@ class EcuTask:
                 self.force_raw = sample_raw
                 self._force_reference = True
             else:
-                self.gradient_errors = min(self.gradient_errors + 1, _FRAME_CAP)
+                self.gradient_errors = _count_up(self.gradient_errors)
                 self._latched["Status_FltForcePlausibility"] = 1
         if accepted:
             self.force_age_cycles = 0
-            self.force_valid_run = min(self.force_valid_run + 1, _FRAME_CAP)
+            self.force_valid_run = _count_up(self.force_valid_run)
         else:
-            self.force_age_cycles = min(self.force_age_cycles + 1, _FRAME_CAP)
+            self.force_age_cycles = _count_up(self.force_age_cycles)
             self.force_valid_run = 0
         if force.e2e_error or force.length_errors:
             self._latched["Status_FltForceE2E"] = 1
@@ -213,7 +219,7 @@ class EcuTask:
             # the report reflects the commands up to the previous cycle: count it only
             # when the ECU commanded drive then (self.drive_enable is still last cycle's)
             if self.driver_status == DriverStatus.WATCHDOG and self.drive_enable:
-                self.driver_watchdog_run = min(self.driver_watchdog_run + 1, _FRAME_CAP)
+                self.driver_watchdog_run = _count_up(self.driver_watchdog_run)
             else:
                 self.driver_watchdog_run = 0
         if motor.invalid_frame:
@@ -224,7 +230,7 @@ class EcuTask:
         req = rx[VCU_BRAKE_REQUEST]
         if req.values is not None:
             self.request_last_valid_raw = req.values["BrakeRequest_ClampForce"]
-            self.request_valid_run = min(self.request_valid_run + 1, _FRAME_CAP)
+            self.request_valid_run = _count_up(self.request_valid_run)
         elif req.invalid_frame:
             self.request_valid_run = 0
         if req.invalid_frame:
@@ -247,8 +253,8 @@ class EcuTask:
         if -tolerance <= self.force_raw - model <= tolerance:
             self.stiffness_fail_run = 0
         else:
-            self.stiffness_fail_run = min(self.stiffness_fail_run + 1, _FRAME_CAP)
-            self.stiffness_errors = min(self.stiffness_errors + 1, _FRAME_CAP)
+            self.stiffness_fail_run = _count_up(self.stiffness_fail_run)
+            self.stiffness_errors = _count_up(self.stiffness_errors)
             self._latched["Status_FltForcePlausibility"] = 1
             if self.stiffness_fail_run >= cfg.stiffness_fault_checks:
                 self.force_sensor_failed = True  # latched until reset()
