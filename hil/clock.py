@@ -45,7 +45,7 @@ class LockstepClock:
         return self.cycle
 
 
-def _percentile(sorted_values: list[float], q: float) -> float:
+def percentile(sorted_values: list[float], q: float) -> float:
     """Nearest-rank percentile ``q`` in [0, 100] of a sorted list (0.0 when empty)."""
     if not sorted_values:
         return 0.0
@@ -93,11 +93,11 @@ class PeriodStats:
         return {
             "period_ms": self.period_s * 1e3,
             "cycles": self.cycles,
-            "jitter_p50_ms": _percentile(jit, 50) * 1e3,
-            "jitter_p99_ms": _percentile(jit, 99) * 1e3,
+            "jitter_p50_ms": percentile(jit, 50) * 1e3,
+            "jitter_p99_ms": percentile(jit, 99) * 1e3,
             "jitter_max_ms": (jit[-1] if jit else 0.0) * 1e3,
-            "latency_p50_ms": _percentile(lat, 50) * 1e3,
-            "latency_p99_ms": _percentile(lat, 99) * 1e3,
+            "latency_p50_ms": percentile(lat, 50) * 1e3,
+            "latency_p99_ms": percentile(lat, 99) * 1e3,
             "latency_max_ms": (lat[-1] if lat else 0.0) * 1e3,
             "max_exec_ms": self.max_exec_s * 1e3,
             "overruns": self.overruns,

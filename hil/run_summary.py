@@ -319,6 +319,16 @@ def cause_text(timing: dict) -> str:
     return " (" + ", ".join(f"{c} {n}" for c, n in causes.items()) + ")"
 
 
+def work_text(timing: dict) -> str:
+    """``", work CPU p50 0.050 p99 0.120 max 1.400 ms (3 cycles > 0.25 ms)"``: the CPU time
+    of the task's work per cycle (hil.cycle_diagnosis); "" when not measured."""
+    if "work_cpu_p50_ms" not in timing:
+        return ""
+    return (f", work CPU p50 {timing['work_cpu_p50_ms']:.3f} p99 {timing['work_cpu_p99_ms']:.3f} "
+            f"max {timing['work_cpu_max_ms']:.3f} ms ({timing['work_cpu_cycles_over']} cycles > "
+            f"{timing['work_cpu_over_ms']:.2f} ms)")
+
+
 def terminal_lines(summary: dict[str, Any]) -> list[str]:
     """A few human lines for stderr/stdout."""
     lines = [
@@ -346,7 +356,7 @@ def terminal_lines(summary: dict[str, Any]) -> list[str]:
         lines.append(
             f"timing {role}: period {t['period_ms']:.1f} ms  jitter p50 {t['jitter_p50_ms']:.3f} "
             f"p99 {t['jitter_p99_ms']:.3f} max {t['jitter_max_ms']:.3f} ms  "
-            f"overruns {t['overruns']}/{t['cycles']}{cause_text(t)}"
+            f"overruns {t['overruns']}/{t['cycles']}{cause_text(t)}{work_text(t)}"
         )
     m = summary.get("metrics") or {}
     if m.get("bus"):

@@ -1,32 +1,104 @@
-"""The realtime baseline of `emb-hil bench hil`: a bare 1 kHz task, no bus, no work.
+"""The realtime control of `emb-hil bench hil`: a 1 kHz task with no bus.
 
-``python -m hil.benchmarks._timer_baseline --cycles N --rt-priority P --spin S`` runs
-:class:`hil.clock.RealtimeClock` with the same waiter (sleep, then busy-wait the last
-``S`` seconds), the same SCHED_FIFO request and the same garbage-collector settings as
-a realtime node, for ``N`` cycles of nothing, and prints its timing summary as JSON.
-What this task shows is what the machine itself does to a 1 ms task in that minute
-(a shared VM's scheduler, other tenants); the ECU's figures beside it are the HIL's.
+``python -m hil.benchmarks._timer_baseline --cycles N --rt-priority P --spin S
+[--work-s W]`` runs :class:`hil.clock.RealtimeClock` with the same waiter as a realtime
+node (sleep, then busy-wait the last ``S`` seconds), the same SCHED_FIFO request, the
+same garbage-collector settings and the same overrun diagnosis
+(:class:`hil.cycle_diagnosis.CycleDiagnosis`), for ``N`` cycles, and prints its timing
+summary as JSON. Each cycle's work is :func:`fixed_work`: a pure-Python computation of
+a fixed number of steps, calibrated before the run to take about ``W`` s of CPU here
+(``W`` = 0: no work, a bare timer). It makes no system call and touches no bus, so
+whatever this task shows, late wake-ups, or its fixed work charged far more CPU than it
+takes, is what the machine itself (a shared VM's scheduler, its host, other tenants)
+does to a 1 ms task in that minute; the ECU's figures beside it are the HIL's.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 
-from hil.clock import RealtimeClock, request_fifo_priority, sleep_then_spin, without_gc_pauses
+from hil.clock import RealtimeClock, RunQueueWait, request_fifo_priority, without_gc_pauses
+from hil.cycle_diagnosis import CycleDiagnosis
+
+_CALIBRATION_STEPS = 2000  # steps per calibration trial
+_CALIBRATION_TRIALS = 21
 
 
-def measure(cycles: int, rt_priority: int, spin_s: float, period_s: float = 1e-3) -> dict:
+def fixed_work(steps: int) -> int:
+    """``steps`` steps of integer arithmetic: the same instructions every call, no
+    system call, no allocation kept."""
+    acc = 0
+    for i in range(steps):
+        acc += i * i
+    return acc
+
+
+def calibrate(work_s: float) -> int:
+    """Steps of :func:`fixed_work` that take about ``work_s`` of this thread's CPU here:
+    the median of a few trials at the current count, rescaled, three times over (the
+    first trials also warm the interpreter up); 0 for ``work_s`` <= 0."""
+    if work_s <= 0:
+        return 0
+    steps = _CALIBRATION_STEPS
+    for _ in range(3):
+        trials = []
+        for _ in range(_CALIBRATION_TRIALS):
+            c0 = time.thread_time()
+            fixed_work(steps)
+            trials.append(time.thread_time() - c0)
+        steps = max(1, round(steps * work_s / max(statistics.median(trials), 1e-9)))
+    return steps
+
+
+def measure(cycles: int, rt_priority: int, spin_s: float, work_s: float = 0.0,
+            period_s: float = 1e-3) -> dict:
+    """``cycles`` cycles of the control task; its timing summary, overrun diagnosis and
+    work CPU per cycle (see the module docstring)."""
     scheduler = request_fifo_priority(rt_priority)
-    clock = RealtimeClock(period_s, wait=sleep_then_spin(time.perf_counter, spin_s),
-                          skip_missed=True)
-    with without_gc_pauses():
-        clock.start(time.perf_counter() + 0.01)
-        while clock.cycle < cycles:
-            clock.run_cycle(lambda _k: None)
+    steps = calibrate(work_s)
+    now, cpu_now = time.perf_counter, time.thread_time
+    run_queue_wait = RunQueueWait()
+    diagnosis = CycleDiagnosis(spin_s, now, cpu_now, run_queue_wait)
+
+    def wait(deadline_s: float) -> None:  # a node's waiter, telling the diagnosis
+        diagnosis.waiting()
+        remaining = deadline_s - now()
+        if remaining > spin_s:
+            diagnosis.sleeping()
+            time.sleep(remaining - spin_s)
+        if now() < deadline_s:
+            diagnosis.spinning()
+            while now() < deadline_s:
+                pass
+
+    def work(_cycle: int) -> None:
+        diagnosis.work_started()
+        fixed_work(steps)
+        diagnosis.work_ended()
+
+    clock = RealtimeClock(period_s, now=now, wait=wait, skip_missed=True)
+    try:
+        with without_gc_pauses():
+            clock.start(now() + 0.01)
+            diagnosis.begin()
+            while clock.cycle < cycles:
+                clock.run_cycle(work)
+                diagnosis.after_cycle(clock)
+    finally:
+        run_queue_wait.close()
     return {**clock.stats.summary(), "missed_releases": clock.missed_releases,
-            "scheduler": scheduler}
+            "scheduler": scheduler, "work_s": work_s, "work_steps": steps,
+            **diagnosis.summary()}
+
+
+def _seconds(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value < 1e-3:
+        raise argparse.ArgumentTypeError(f"{text}: must be in [0, 0.001) s")
+    return value
 
 
 def main() -> None:
@@ -34,8 +106,10 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, required=True)
     parser.add_argument("--rt-priority", type=int, default=0)
     parser.add_argument("--spin", type=float, default=3e-4)
+    parser.add_argument("--work-s", type=_seconds, default=0.0,
+                        help="CPU time of each cycle's fixed work, s (0 = a bare timer)")
     args = parser.parse_args()
-    print(json.dumps(measure(args.cycles, args.rt_priority, args.spin)))
+    print(json.dumps(measure(args.cycles, args.rt_priority, args.spin, args.work_s)))
 
 
 if __name__ == "__main__":

@@ -16,8 +16,9 @@ the benchmark:
    the loop is (goal <= 1.25); also the bound the nodes' own work sets, (round trip +
    work) / round trip, with the work measured in one process without a bus; the goal
    is judged on the default bus;
-3. **realtime** (default bus): first a bare 1 kHz timer with no bus and no work
-   (hil.benchmarks._timer_baseline: what the machine does to a 1 ms task), then
+3. **realtime** (default bus): first the control, a 1 kHz task with no bus whose work
+   is a fixed pure-Python computation of about the ECU's CPU per tick (``--control-work``;
+   hil.benchmarks._timer_baseline: what the machine does to a 1 ms task), then
    ``--realtime-duration`` s (default 60) of the loop on the wall clock; the ECU task's
    period jitter p50/p99/max, release latency, overruns and missed releases (goal p99
    <= 0.2 ms, 0 overruns), and how far the realtime trajectory is from the one-process
@@ -50,7 +51,7 @@ from hil.benchmarks._stall_witness import (
 from hil.bus import BUS_GONE_ERRORS, DEFAULT_INTERFACE, BusSpec, close_bus, open_bus
 from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
-from hil.nodes.factory import DEFAULT_RT_PRIORITY, NodeOptions
+from hil.nodes.factory import DEFAULT_RT_PRIORITY, PERIOD_S, NodeOptions
 from hil.nodes.hosts import ProcessNodes
 from hil.placement import (
     DEFAULT_PLACEMENT,
@@ -61,7 +62,7 @@ from hil.placement import (
     plan_for,
 )
 from hil.run import RunConfig, run_hil
-from hil.run_summary import build_summary, cause_text
+from hil.run_summary import build_summary, cause_text, work_text
 from hil.supervisor import Supervisor
 
 NAME = "hil"
@@ -71,6 +72,8 @@ GOAL_RATIO = 1.25
 GOAL_P99_MS = 0.2
 WITNESS_EXTRA_S = 8.0  # the run's start (processes, warm-up) and end around the schedule
 WITNESS_PERIOD_MS = DEFAULT_PERIOD_S * 1e3
+#: the control task's fixed work per cycle (s): about the ECU's median CPU per realtime tick
+CONTROL_WORK_S = 7.5e-5  # the ECU: p50 0.074 ms (emb-hil run --mode realtime, sine, 10 s)
 WITNESS_THRESHOLD_MS = DEFAULT_THRESHOLD_S * 1e3
 BUS_LABELS = {"emb-mesh": "emb-mesh (unix sockets, no server)",
               "remote": "python-can-remote 127.0.0.1 (virtual)"}
@@ -91,6 +94,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="BUS", help="also measure these buses in the same run "
                         "(default: remote; the goals are judged on the default bus)")
     add_placement_argument(parser, "; the round-trip baseline is placed the same way")
+    parser.add_argument("--control-work", type=float, default=CONTROL_WORK_S, metavar="S",
+                        help="realtime control task: CPU time of its fixed computation per "
+                        f"cycle (default {CONTROL_WORK_S}, about the ECU's work per tick; 0 = a "
+                        "bare timer)")
     parser.add_argument("--witness", action="store_true",
                         help="realtime: also run a stall witness per CPU (an idle SCHED_FIFO "
                         "task above the nodes, hil/benchmarks/_stall_witness.py) and count the "
@@ -252,12 +259,14 @@ def coincident(a_s: list[float], b_s: list[float], window_s: float) -> int:
 
 
 def timer_baseline(args: argparse.Namespace) -> dict:
-    """The bare 1 kHz task (hil.benchmarks._timer_baseline) in a child process, with
-    the realtime nodes' waiter, priority and spin, for ``--realtime-duration`` s."""
+    """The control 1 kHz task (hil.benchmarks._timer_baseline) in a child process, with
+    the realtime nodes' waiter, priority and spin and ``--control-work`` s of fixed work
+    per cycle, for ``--realtime-duration`` s."""
     cycles = int(round(args.realtime_duration * 1e3))
     done = subprocess.run(
         [sys.executable, "-m", "hil.benchmarks._timer_baseline", "--cycles", str(cycles),
-         "--rt-priority", str(args.rt_priority), "--spin", repr(NodeOptions().spin_s)],
+         "--rt-priority", str(args.rt_priority), "--spin", repr(NodeOptions().spin_s),
+         "--work-s", repr(args.control_work)],
         capture_output=True, text=True, timeout=args.realtime_duration * 3 + 60)
     if done.returncode != 0:
         raise RuntimeError(f"timer baseline failed: {done.stderr.strip()[-300:]}")
@@ -267,6 +276,8 @@ def timer_baseline(args: argparse.Namespace) -> dict:
 def measure(args: argparse.Namespace) -> dict:
     if args.duration <= 0 or args.pings < 10 or args.realtime_duration < 0:
         raise InputError("--duration must be > 0, --pings >= 10, --realtime-duration >= 0")
+    if not 0.0 <= args.control_work < PERIOD_S:
+        raise InputError(f"--control-work {args.control_work}: must be in [0, {PERIOD_S}) s")
     buses = [DEFAULT_INTERFACE, *(b for b in args.compare if b != DEFAULT_INTERFACE)]
     out: dict = {"scenario": args.scenario, "bus": BUS_LABELS.get(DEFAULT_INTERFACE, DEFAULT_INTERFACE),
                  "buses": {}}
@@ -282,8 +293,8 @@ def measure(args: argparse.Namespace) -> dict:
         hashes = {b: out["buses"][b]["lockstep"]["voltage_frames_sha256"] for b in buses}
         out["voltage_frames_identical_across_buses"] = len(set(hashes.values())) == 1
     if args.realtime_duration > 0:
-        print(f"bench hil: bare 1 kHz timer, {args.realtime_duration:.0f} s (the machine's "
-              f"own jitter) ...", file=sys.stderr, flush=True)
+        print(f"bench hil: control 1 kHz task, no bus, {args.realtime_duration:.0f} s (the "
+              f"machine's own jitter) ...", file=sys.stderr, flush=True)
         cpus = available_cpus()
         with witnessed(args.witness, args.realtime_duration + 5.0, args.rt_priority, cpus) as w:
             baseline = timer_baseline(args)
@@ -389,10 +400,11 @@ def report_lines(fig: dict) -> list[str]:
         b = fig.get("realtime_timer_baseline")
         if b:
             lines.append(
-                f"baseline, bare 1 kHz timer, no bus ({b['scheduler']}): jitter p50 "
-                f"{b['jitter_p50_ms']:.3f} p99 {b['jitter_p99_ms']:.3f} max "
-                f"{b['jitter_max_ms']:.3f} ms, overruns {b['overruns']}, missed releases "
-                f"{b['missed_releases']} of {b['cycles']}")
+                f"control, a 1 kHz task with no bus, fixed work of {b['work_s'] * 1e3:.3f} ms "
+                f"CPU ({b['scheduler']}): jitter p50 {b['jitter_p50_ms']:.3f} p99 "
+                f"{b['jitter_p99_ms']:.3f} max {b['jitter_max_ms']:.3f} ms, overruns "
+                f"{b['overruns']}{cause_text(b)}, missed releases {b['missed_releases']} of "
+                f"{b['cycles']}{work_text(b)}")
             if b.get("machine_stalls"):
                 lines.append(
                     f"machine stalls meanwhile, no HIL running (the control): "
@@ -407,7 +419,7 @@ def report_lines(fig: dict) -> list[str]:
                 f"overruns {e['overruns']} ({r['ecu_overruns_with_a_corner_overrun_within_5_ms']} of "
                 f"the first {len(e.get('overrun_releases_s', []))} logged within 5 ms of a corner "
                 f"overrun; by cause{cause_text(e) or ' (none diagnosed)'}), missed releases "
-                f"{e['missed_releases']} of {e['cycles']} "
+                f"{e['missed_releases']} of {e['cycles']}{work_text(e)} "
                 f"(goal p99 <= {GOAL_P99_MS} ms, 0 overruns: {'met' if r['goal_met'] else 'missed'})"
             )
         if r.get("machine_stalls"):

@@ -29,15 +29,8 @@ import can
 from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
 from hil.bus import BUS_GONE_ERRORS
-from hil.clock import (
-    OVERRUN_LOG,
-    Moment,
-    RealtimeClock,
-    RunQueueWait,
-    count_causes,
-    overrun_cause,
-    without_gc_pauses,
-)
+from hil.clock import RealtimeClock, RunQueueWait, without_gc_pauses
+from hil.cycle_diagnosis import CycleDiagnosis
 
 MODES = ("lockstep", "realtime")
 
@@ -121,12 +114,7 @@ class NodeRunner:
         self.clock: RealtimeClock | None = None
         self.t0_s: float | None = None  # start of the run on the ``now`` clock
         self._pending: list[CanFrame] = []
-        self._spin_entry: Moment | None = None  # this cycle's busy-wait began
-        self._start: tuple[float, float | None] = (0.0, None)  # work began: CPU s, wait s
-        self._end: tuple[float, float | None] = (0.0, None)  # work ended: CPU s, wait s
-        self._sleep_wait: float | None = None  # run-queue wait when the last sleep began
-        self._prev_end: Moment | None = None  # the previous cycle ended
-        self.overrun_causes: list[dict] = []  # the first OVERRUN_LOG overruns, diagnosed
+        self.diagnosis: CycleDiagnosis | None = None  # realtime: the overrun diagnosis
 
     # -- bus I/O (the only place that touches the bus) -----------------------------
     def _send(self, frames: list[CanFrame]) -> None:
@@ -174,46 +162,35 @@ class NodeRunner:
 
     def _drain_until(self, deadline_s: float) -> None:
         """Collect received frames until ``deadline_s``; busy-poll the last spin_s
-        (noting when the busy-poll began, for the overrun diagnosis)."""
-        self._spin_entry = None
-        self._sleep_wait = None
+        (telling the overrun diagnosis when it sleeps and when it busy-polls)."""
+        diagnosis = self.diagnosis
+        assert diagnosis is not None  # run_realtime made it
+        diagnosis.waiting()
         while True:
             remaining = deadline_s - self.now()
             if remaining <= 0:
                 return
             if remaining > self.spin_s:
-                self._sleep_wait = self._waited()
+                diagnosis.sleeping()
                 frame = self._recv(min(remaining - self.spin_s, self.poll_s))
             else:
-                if self._spin_entry is None:
-                    self._spin_entry = (self.now(), self.cpu_now(), self._waited())
+                diagnosis.spinning()
                 frame = self._recv(0.0)
             if frame is not None:
                 self._pending.append(frame)
             if self.stop.is_set():
                 return
 
-    def _waited(self) -> float | None:
-        return self.run_queue_wait() if self.run_queue_wait is not None else None
-
     def _tick(self, _cycle: int) -> None:
-        self._start = (self.cpu_now(), self._waited())
+        self.diagnosis.work_started()  # type: ignore[union-attr]
         rx, self._pending = self._pending, []
         self._send(self.node.tick(rx))
-        self._end = (self.cpu_now(), self._waited())  # just before the clock's end time
+        self.diagnosis.work_ended()  # type: ignore[union-attr]
 
-    def _diagnose(self, clock: RealtimeClock) -> None:
-        """After each cycle: keep where it ended; if the clock counted it as an overrun,
-        where its time went (hil.clock.overrun_cause)."""
-        if clock.last is None:
-            return
-        slot, release, start_s, end_s, overran = clock.last
-        end = (end_s, *self._end)
-        if overran and len(self.overrun_causes) < OVERRUN_LOG:
-            self.overrun_causes.append({"cycle": slot, **overrun_cause(
-                release, clock.period_s, self.spin_s, self._prev_end, self._spin_entry,
-                (start_s, *self._start), end, self._sleep_wait)})
-        self._prev_end = end
+    @property
+    def overrun_causes(self) -> list[dict]:
+        """The first OVERRUN_LOG realtime overruns, diagnosed (hil.cycle_diagnosis)."""
+        return self.diagnosis.causes if self.diagnosis is not None else []
 
     def run_realtime(self, t0_s: float | None = None) -> None:
         """Run ``node.tick`` every ``node.period_s`` of wall time until stopped.
@@ -235,15 +212,16 @@ class NodeRunner:
         own_wait = self.run_queue_wait is None  # opened here: it measures this thread
         if own_wait:
             self.run_queue_wait = RunQueueWait()
+        diagnosis = self.diagnosis = CycleDiagnosis(self.spin_s, self.now, self.cpu_now,
+                                                    self.run_queue_wait)
         try:
             with without_gc_pauses():  # the task loop creates no reference cycles
-                # the set-up above is not the first cycle's: it starts from here
-                self._prev_end = (self.now(), self.cpu_now(), self._waited())
+                diagnosis.begin()  # the set-up above is not the first cycle's
                 while not self.stop.is_set() and self.now() < deadline:
                     if self.node.finished:
                         break
                     clock.run_cycle(self._tick)
-                    self._diagnose(clock)
+                    diagnosis.after_cycle(clock)
         finally:
             if own_wait:
                 self.run_queue_wait.close()  # type: ignore[union-attr]
@@ -270,7 +248,6 @@ class NodeRunner:
             out["timing"] = {
                 **self.clock.stats.summary(),
                 "missed_releases": self.clock.missed_releases,
-                "overrun_causes": count_causes(self.overrun_causes),
-                "overruns_diagnosed": self.overrun_causes,
+                **(self.diagnosis.summary() if self.diagnosis is not None else {}),
             }
         return out

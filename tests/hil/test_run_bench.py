@@ -47,3 +47,12 @@ def test_timer_baseline_runs_the_nodes_clock_for_its_cycles():
     fig = measure(cycles=50, rt_priority=0, spin_s=3e-4)
     assert fig["cycles"] + fig["missed_releases"] >= 50 and fig["scheduler"] == "SCHED_OTHER"
     assert 0 <= fig["jitter_p50_ms"] <= fig["jitter_p99_ms"] <= fig["jitter_max_ms"]
+
+
+def test_bench_hil_refuses_control_work_longer_than_the_period():
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "bench", "hil", "--control-work", "0.002"],
+        cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--control-work 0.002: must be in [0, 0.001) s" in lines[0]

@@ -118,7 +118,7 @@ def test_report_lines_show_the_witnesses_account():
     reports = [_report(0, [[10.0, 0.001]]), _report(1, [])]
     acc = account(timing, reports, 1e-3)
     fig = {"bus": "emb-mesh", "scenario": "sine", "buses": {}, "node_compute_ms_per_cycle": {},
-           "realtime_timer_baseline": {**timing, "scheduler": "SCHED_FIFO 50",
+           "realtime_timer_baseline": {**timing, "scheduler": "SCHED_FIFO 50", "work_s": 7.5e-5,
                                        "machine_stalls": stall_summary(reports),
                                        "overruns_in_machine_stalls": acc, "witness_error": None},
            "realtime": {"duration_s": 60.0, "scheduler": "SCHED_FIFO 50", "ecu": timing,
@@ -135,3 +135,4 @@ def test_report_lines_show_the_witnesses_account():
     assert "ECU overruns inside a machine stall: 1 of 2 logged" in text
     assert "timer overruns inside a machine stall: 1 of 2 logged" in text
     assert "corner overruns inside a machine stall: 0 of 0 logged" in text
+    assert "control, a 1 kHz task with no bus, fixed work of 0.075 ms CPU" in text
