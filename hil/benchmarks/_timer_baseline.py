@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import time
 
 from hil.clock import RealtimeClock, RunQueueWait, request_fifo_priority, without_gc_pauses
@@ -38,8 +37,9 @@ def fixed_work(steps: int) -> int:
 
 def calibrate(work_s: float) -> int:
     """Steps of :func:`fixed_work` that take about ``work_s`` of this thread's CPU here:
-    the median of a few trials at the current count, rescaled, three times over (the
-    first trials also warm the interpreter up); 0 for ``work_s`` <= 0."""
+    the fastest of a few trials at the current count (the undisturbed cost: on a shared
+    machine the median of 21 trials varied 1.7x between runs), rescaled, three times over
+    (the first trials also warm the interpreter up); 0 for ``work_s`` <= 0."""
     if work_s <= 0:
         return 0
     steps = _CALIBRATION_STEPS
@@ -49,7 +49,7 @@ def calibrate(work_s: float) -> int:
             c0 = time.thread_time()
             fixed_work(steps)
             trials.append(time.thread_time() - c0)
-        steps = max(1, round(steps * work_s / max(statistics.median(trials), 1e-9)))
+        steps = max(1, round(steps * work_s / max(min(trials), 1e-9)))
     return steps
 
 
