@@ -19,12 +19,22 @@ task's own clocks: ``now`` (wall, s), ``cpu_now`` (thread CPU, s) and ``run_queu
 
 from __future__ import annotations
 
+import time
 from array import array
 from collections.abc import Callable
 
-from hil.clock import OVERRUN_LOG, Moment, RealtimeClock, count_causes, overrun_cause, percentile
+from hil.clock import (
+    OVERRUN_LOG,
+    Moment,
+    RealtimeClock,
+    Wait,
+    count_causes,
+    overrun_cause,
+    percentile,
+)
 
 #: a cycle whose work took more CPU than this is counted in ``work_cpu_cycles_over``
+#: (the same threshold for every task: a quarter of the ECU's 1 ms period)
 LONG_WORK_CPU_S = 0.25e-3
 
 
@@ -94,9 +104,31 @@ class CycleDiagnosis:
         return {
             "overrun_causes": count_causes(self.causes),
             "overruns_diagnosed": self.causes,
+            "work_cpu_cycles": len(cpu),
             "work_cpu_p50_ms": percentile(cpu, 50) * 1e3,
             "work_cpu_p99_ms": percentile(cpu, 99) * 1e3,
             "work_cpu_max_ms": (cpu[-1] if cpu else 0.0) * 1e3,
             "work_cpu_over_ms": LONG_WORK_CPU_S * 1e3,
             "work_cpu_cycles_over": sum(1 for c in cpu if c > LONG_WORK_CPU_S),
         }
+
+
+def diagnosed_sleep_then_spin(diagnosis: CycleDiagnosis,
+                              sleep: Callable[[float], None] = time.sleep) -> Wait:
+    """:func:`hil.clock.sleep_then_spin` on ``diagnosis``'s clock and spin, telling it
+    when the task sleeps and when it busy-waits (a busy-wait only if the sleep ended
+    before the deadline)."""
+    now, spin_s = diagnosis.now, diagnosis.spin_s
+
+    def wait(deadline_s: float) -> None:
+        diagnosis.waiting()
+        remaining = deadline_s - now()
+        if remaining > spin_s:
+            diagnosis.sleeping()
+            sleep(remaining - spin_s)
+        if now() < deadline_s:
+            diagnosis.spinning()
+            while now() < deadline_s:
+                pass
+
+    return wait

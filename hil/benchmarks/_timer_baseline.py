@@ -7,10 +7,13 @@ same garbage-collector settings and the same overrun diagnosis
 (:class:`hil.cycle_diagnosis.CycleDiagnosis`), for ``N`` cycles, and prints its timing
 summary as JSON. Each cycle's work is :func:`fixed_work`: a pure-Python computation of
 a fixed number of steps, calibrated before the run to take about ``W`` s of CPU here
-(``W`` = 0: no work, a bare timer). It makes no system call and touches no bus, so
-whatever this task shows, late wake-ups, or its fixed work charged far more CPU than it
-takes, is what the machine itself (a shared VM's scheduler, its host, other tenants)
-does to a 1 ms task in that minute; the ECU's figures beside it are the HIL's.
+(``W`` = 0: no work, the bare timer of earlier runs, now with the diagnosis's readings).
+The computation makes no system call and touches no bus (the diagnosis reads the
+thread's CPU clock and run-queue wait around it, as in a node), so whatever this task
+shows, late wake-ups, or its fixed work charged far more CPU than it takes, is what the
+machine itself (a shared VM's scheduler, its host, other tenants) does to a 1 ms task in
+that minute; the ECU's figures beside it are the HIL's. The machine's own speed varies
+too: the same calibrated work took 0.047-0.094 ms (p50) from one minute to the next.
 """
 
 from __future__ import annotations
@@ -19,8 +22,9 @@ import argparse
 import json
 import time
 
+from hil.cli import OneLineErrorParser
 from hil.clock import RealtimeClock, RunQueueWait, request_fifo_priority, without_gc_pauses
-from hil.cycle_diagnosis import CycleDiagnosis
+from hil.cycle_diagnosis import CycleDiagnosis, diagnosed_sleep_then_spin
 
 _CALIBRATION_STEPS = 2000  # steps per calibration trial
 _CALIBRATION_TRIALS = 21
@@ -63,23 +67,13 @@ def measure(cycles: int, rt_priority: int, spin_s: float, work_s: float = 0.0,
     run_queue_wait = RunQueueWait()
     diagnosis = CycleDiagnosis(spin_s, now, cpu_now, run_queue_wait)
 
-    def wait(deadline_s: float) -> None:  # a node's waiter, telling the diagnosis
-        diagnosis.waiting()
-        remaining = deadline_s - now()
-        if remaining > spin_s:
-            diagnosis.sleeping()
-            time.sleep(remaining - spin_s)
-        if now() < deadline_s:
-            diagnosis.spinning()
-            while now() < deadline_s:
-                pass
-
     def work(_cycle: int) -> None:
         diagnosis.work_started()
         fixed_work(steps)
         diagnosis.work_ended()
 
-    clock = RealtimeClock(period_s, now=now, wait=wait, skip_missed=True)
+    clock = RealtimeClock(period_s, now=now, wait=diagnosed_sleep_then_spin(diagnosis),
+                          skip_missed=True)
     try:
         with without_gc_pauses():
             clock.start(now() + 0.01)
@@ -102,7 +96,7 @@ def _seconds(text: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = OneLineErrorParser(prog="hil.benchmarks._timer_baseline", description=__doc__)
     parser.add_argument("--cycles", type=int, required=True)
     parser.add_argument("--rt-priority", type=int, default=0)
     parser.add_argument("--spin", type=float, default=3e-4)

@@ -114,7 +114,8 @@ class NodeRunner:
         self.clock: RealtimeClock | None = None
         self.t0_s: float | None = None  # start of the run on the ``now`` clock
         self._pending: list[CanFrame] = []
-        self.diagnosis: CycleDiagnosis | None = None  # realtime: the overrun diagnosis
+        # realtime: the overrun diagnosis (a fresh one per run_realtime)
+        self.diagnosis = CycleDiagnosis(spin_s, now, cpu_now, run_queue_wait)
 
     # -- bus I/O (the only place that touches the bus) -----------------------------
     def _send(self, frames: list[CanFrame]) -> None:
@@ -164,7 +165,6 @@ class NodeRunner:
         """Collect received frames until ``deadline_s``; busy-poll the last spin_s
         (telling the overrun diagnosis when it sleeps and when it busy-polls)."""
         diagnosis = self.diagnosis
-        assert diagnosis is not None  # run_realtime made it
         diagnosis.waiting()
         while True:
             remaining = deadline_s - self.now()
@@ -182,15 +182,15 @@ class NodeRunner:
                 return
 
     def _tick(self, _cycle: int) -> None:
-        self.diagnosis.work_started()  # type: ignore[union-attr]
+        self.diagnosis.work_started()
         rx, self._pending = self._pending, []
         self._send(self.node.tick(rx))
-        self.diagnosis.work_ended()  # type: ignore[union-attr]
+        self.diagnosis.work_ended()
 
     @property
     def overrun_causes(self) -> list[dict]:
         """The first OVERRUN_LOG realtime overruns, diagnosed (hil.cycle_diagnosis)."""
-        return self.diagnosis.causes if self.diagnosis is not None else []
+        return self.diagnosis.causes
 
     def run_realtime(self, t0_s: float | None = None) -> None:
         """Run ``node.tick`` every ``node.period_s`` of wall time until stopped.
@@ -248,6 +248,6 @@ class NodeRunner:
             out["timing"] = {
                 **self.clock.stats.summary(),
                 "missed_releases": self.clock.missed_releases,
-                **(self.diagnosis.summary() if self.diagnosis is not None else {}),
+                **self.diagnosis.summary(),
             }
         return out

@@ -265,7 +265,7 @@ def test_realtime_run_reports_timing_and_accounts_for_every_frame(tmp_path):
         ecu["overruns"], OVERRUN_LOG)
     # and every cycle's work CPU is kept: the ECU's tick takes CPU, never more than the max
     assert 0 < ecu["work_cpu_p50_ms"] <= ecu["work_cpu_p99_ms"] <= ecu["work_cpu_max_ms"]
-    assert 0 <= ecu["work_cpu_cycles_over"] <= ecu["cycles"]
+    assert ecu["work_cpu_cycles"] == ecu["cycles"] and ecu["work_cpu_over_ms"] == 0.25
     assert summary["timing"]["plant"]["cycles"] == 301  # 300 sends + the last voltage applied
     for key, f in summary["frames"].items():
         # the bus loses nothing: the monitor and every receiver saw all sent frames
