@@ -1,0 +1,126 @@
+"""Benchmark: what the recorder costs a lockstep cycle.
+
+Usage: python bench/bench_recorder_share.py [--cycles N] [--rounds R]
+
+Starts the three nodes as `emb-hil node` processes on a fresh emb-mesh directory,
+placed as `emb-hil run` places them (corner and ECU on this process's first CPU, VCU on
+its second), and times ``--cycles`` lockstep cycles (scenario ``sine``, from the go
+signal until the corner process has exited, the same end for every way) with this
+process on the second CPU as the recorder in one of three ways, ``--rounds`` times
+each, interleaved:
+
+* ``block``: receives with a timeout, as `emb-hil run` does (woken by every frame);
+* ``nap``: polls, and sleeps 2 ms whenever nothing is waiting (never woken by a frame);
+* ``none``: not on the bus at all.
+
+Prints ms per cycle for each. Needs two CPUs; only unix sockets in a temporary
+directory; every wait is bounded (60 s per round).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import can
+
+import hil.meshbus  # noqa: F401 - registers the emb-mesh interface
+
+ID_VOLTAGE = 0x0A0
+ROUND_LIMIT_S = 60.0
+
+
+def one_round(mode: str, cycles: int, pair_cpu: int, other_cpu: int) -> float:
+    """ms per lockstep cycle with the recorder in ``mode``."""
+    work = Path(tempfile.mkdtemp(prefix="emb-hil-recorder-"))
+    mesh, go = work / "mesh", work / "go"
+    procs: list[subprocess.Popen] = []
+    bus = None
+    own_cpus = os.sched_getaffinity(0)  # the children must not inherit one CPU alone
+    roles = {"plant": pair_cpu, "ecu": pair_cpu, "vcu": other_cpu}
+    try:
+        for role, cpu in roles.items():
+            cmd = [sys.executable, "-m", "hil.nodes.main", role, "--mode", "lockstep",
+                   "--scenario", "sine", "--duration", repr(cycles * 1e-3), "--bus", "emb-mesh",
+                   "--channel", str(mesh), "--ready-file", str(work / f"{role}.ready"),
+                   "--go-file", str(go), "--cpus", str(cpu), "--max-wall", repr(ROUND_LIMIT_S)]
+            if role == "plant":
+                cmd.append("--exit-when-finished")
+            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
+        if mode != "none":
+            bus = can.Bus(interface="emb-mesh", channel=str(mesh))
+        limit = time.monotonic() + ROUND_LIMIT_S
+        while not all((work / f"{r}.ready").exists() for r in roles):
+            if time.monotonic() > limit or any(p.poll() is not None for p in procs):
+                raise RuntimeError("a node did not start")
+            time.sleep(0.01)
+        os.sched_setaffinity(0, {other_cpu})
+        time.sleep(0.2)
+        t0 = time.perf_counter()
+        go.write_text(repr(t0))
+        voltages = 0
+        while mode != "none" and voltages < cycles and time.monotonic() < limit:
+            msg = bus.recv(0.05 if mode == "block" else 0.0)
+            if msg is None:
+                if mode == "nap":
+                    time.sleep(0.002)
+                continue
+            voltages += msg.arbitration_id == ID_VOLTAGE
+        if mode != "none" and voltages < cycles:
+            raise RuntimeError(f"recorder {mode}: {voltages} of {cycles} cycles within "
+                               f"{ROUND_LIMIT_S:.0f} s")
+        if procs[0].wait(timeout=max(1.0, limit - time.monotonic())) != 0:
+            raise RuntimeError(f"recorder {mode}: the corner exited with {procs[0].returncode}")
+        return (time.perf_counter() - t0) / cycles * 1e3
+    finally:
+        try:
+            for p in procs:
+                if p.poll() is None:
+                    p.terminate()
+            for p in procs:
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        finally:
+            if bus is not None:
+                bus.shutdown()
+            os.sched_setaffinity(0, own_cpus)
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cycles", type=int, default=5000)
+    parser.add_argument("--rounds", type=int, default=2)
+    args = parser.parse_args(argv)
+    if not 100 <= args.cycles <= 100_000 or not 1 <= args.rounds <= 10:
+        print("bench_recorder_share: error: --cycles must be in [100, 100000], --rounds in "
+              "[1, 10]", file=sys.stderr)
+        return 2
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        print("bench_recorder_share: error: needs two CPUs", file=sys.stderr)
+        return 2
+    results: dict[str, list[float]] = {"block": [], "nap": [], "none": []}
+    try:
+        for _ in range(args.rounds):
+            for mode in results:
+                results[mode].append(one_round(mode, args.cycles, cpus[0], cpus[1]))
+    except (RuntimeError, subprocess.TimeoutExpired) as err:
+        print(f"bench_recorder_share: failed: {err}", file=sys.stderr)
+        return 1
+    for mode, ms in results.items():
+        print(f"recorder {mode:<5}: " + ", ".join(f"{m:.4f}" for m in ms) + " ms per cycle")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
