@@ -12,8 +12,9 @@ CPUs (a ping-pong script). So:
   process may use (they never need to run at the same time), the VCU and the recorder
   (the ``emb-hil run`` process: monitor and log writer) the others, so their work on
   each frame runs beside the pair instead of in its way. Realtime runs are not placed:
-  the corner and the ECU tasks overlap in time there, and their priority (SCHED_FIFO)
-  already keeps the others off them. Nor are runs on a relayed bus (python-can-remote:
+  their priority (SCHED_FIFO) already keeps the others off them, and paired the corner
+  and the ECU tasks waited for each other on the shared CPU (measured: 10 and 9 ECU
+  overruns in 60 s paired against 3 and 2 unplaced, alternating runs; README). Nor are runs on a relayed bus (python-can-remote:
   every frame crosses the server's process, measured slower paired). Fewer than two
   CPUs: no placement;
 * ``none``: the kernel places every process.

@@ -26,7 +26,7 @@ def test_pair_puts_corner_and_ecu_on_the_first_cpu_and_the_rest_elsewhere():
 
 
 @pytest.mark.parametrize("mode, cpus, relayed", [
-    ("realtime", [0, 1], False),  # the tasks overlap in time there
+    ("realtime", [0, 1], False),  # paired, the two tasks waited for each other (measured)
     ("lockstep", [0], False),  # nothing to spread over
     ("lockstep", [0, 1], True),  # python-can-remote: every frame crosses the server
 ])
