@@ -42,8 +42,9 @@ def fixed_work(steps: int) -> int:
 def calibrate(work_s: float) -> int:
     """Steps of :func:`fixed_work` that take about ``work_s`` of this thread's CPU here:
     the fastest of a few trials at the current count (the undisturbed cost: on a shared
-    machine the median of 21 trials varied 1.7x between runs), rescaled, three times over
-    (the first trials also warm the interpreter up); 0 for ``work_s`` <= 0."""
+    machine calibrating on the median of 21 trials gave 1245 and 2066 steps in two runs),
+    rescaled, three times over (the first trials also warm the interpreter up); 0 for
+    ``work_s`` <= 0."""
     if work_s <= 0:
         return 0
     steps = _CALIBRATION_STEPS
