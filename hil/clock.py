@@ -20,6 +20,7 @@ import contextlib
 import gc
 import os
 import time
+from array import array
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -61,8 +62,10 @@ class PeriodStats:
     """Timing of a periodic task: jitter, release latency, overruns (seconds)."""
 
     period_s: float
-    starts_s: list[float] = field(default_factory=list)
-    latencies_s: list[float] = field(default_factory=list)
+    # one start and one release latency per cycle, as C doubles: 16 bytes a cycle (a list
+    # of floats took 66), so an hour at 1 kHz keeps 58 MB per task, not 236
+    starts_s: array = field(default_factory=lambda: array("d"))
+    latencies_s: array = field(default_factory=lambda: array("d"))
     overruns: int = 0
     cycles: int = 0
     max_exec_s: float = 0.0

@@ -196,3 +196,20 @@ def test_run_queue_wait_reads_this_threads_counter_and_never_goes_back(monkeypat
 
     monkeypatch.setattr(os, "open", refuse)
     assert RunQueueWait()() is None  # where the kernel does not tell
+
+
+def test_period_stats_keep_a_cycle_in_a_few_bytes():
+    """An hour at 1 kHz is 3.6 M cycles: each keeps its start and latency as two C
+    doubles (a list of Python floats took about 66 bytes a cycle)."""
+    import tracemalloc
+
+    stats = PeriodStats(1e-3)
+    tracemalloc.start()
+    try:
+        for k in range(20_000):
+            stats.record(k * 1e-3, k * 1e-3 + 2e-6, k * 1e-3 + 5e-5)
+        per_cycle_b = tracemalloc.get_traced_memory()[0] / 20_000
+    finally:
+        tracemalloc.stop()
+    assert per_cycle_b < 20
+    assert stats.summary()["cycles"] == 20_000
