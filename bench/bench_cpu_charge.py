@@ -29,7 +29,6 @@ import sys
 import time
 
 VARIANTS = ("compute", "syscalls", "wakeups")
-LONG_S = 0.25e-3
 
 
 def _reader(sock: socket.socket, cpu: int) -> None:  # the child: read until the writer leaves
@@ -74,13 +73,15 @@ def measure(variant: str, cycles: int, rt_priority: int) -> dict:
 def _run(variant: str, cycles: int, scheduler: str, steps: int, schedstat: int,
          writer: socket.socket | None) -> dict:
     from hil.benchmarks._timer_baseline import fixed_work
-    from hil.clock import RealtimeClock, sleep_then_spin, without_gc_pauses
+    from hil.clock import RealtimeClock, without_gc_pauses
+    from hil.cycle_diagnosis import CycleDiagnosis, diagnosed_sleep_then_spin
 
     record = b"x" * 24
-    cpu: list[float] = []
+    # the work's CPU per cycle as the nodes' summaries count it (no run-queue readings)
+    diagnosis = CycleDiagnosis(3e-4, time.perf_counter, time.thread_time)
 
     def work(_cycle: int) -> None:
-        c0 = time.thread_time()
+        diagnosis.work_started()
         fixed_work(steps)
         if variant == "syscalls":
             for _ in range(4):
@@ -89,17 +90,17 @@ def _run(variant: str, cycles: int, scheduler: str, steps: int, schedstat: int,
         elif variant == "wakeups":
             for _ in range(3):
                 writer.send(record)  # type: ignore[union-attr]
-        cpu.append(time.thread_time() - c0)
+        diagnosis.work_ended()
 
-    clock = RealtimeClock(1e-3, wait=sleep_then_spin(time.perf_counter, 3e-4), skip_missed=True)
+    clock = RealtimeClock(1e-3, wait=diagnosed_sleep_then_spin(diagnosis), skip_missed=True)
     with without_gc_pauses():
         clock.start(time.perf_counter() + 0.01)
+        diagnosis.begin()
         while clock.cycle < cycles:
             clock.run_cycle(work)
-    cpu.sort()
+            diagnosis.after_cycle(clock)
     return {"variant": variant, "scheduler": scheduler, "steps": steps,
-            "overruns": clock.stats.overruns, "work_cpu_p50_ms": cpu[len(cpu) // 2] * 1e3,
-            "work_cpu_max_ms": cpu[-1] * 1e3, "cycles_over_0.25ms": sum(c > LONG_S for c in cpu)}
+            "overruns": clock.stats.overruns, **diagnosis.summary()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,8 +133,9 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             r = json.loads(done.stdout)
             print(f"{variant:<8} work CPU p50 {r['work_cpu_p50_ms']:.3f} max "
-                  f"{r['work_cpu_max_ms']:.3f} ms, {r['cycles_over_0.25ms']} cycles > 0.25 ms, "
-                  f"overruns {r['overruns']} ({r['scheduler']})", flush=True)
+                  f"{r['work_cpu_max_ms']:.3f} ms, {r['work_cpu_cycles_over']} cycles > "
+                  f"{r['work_cpu_over_ms']:.2f} ms, overruns {r['overruns']} ({r['scheduler']})",
+                  flush=True)
     return 0
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from array import array
+from bisect import bisect_right
 from collections.abc import Callable
 
 from hil.clock import (
@@ -109,7 +110,7 @@ class CycleDiagnosis:
             "work_cpu_p99_ms": percentile(cpu, 99) * 1e3,
             "work_cpu_max_ms": (cpu[-1] if cpu else 0.0) * 1e3,
             "work_cpu_over_ms": LONG_WORK_CPU_S * 1e3,
-            "work_cpu_cycles_over": sum(1 for c in cpu if c > LONG_WORK_CPU_S),
+            "work_cpu_cycles_over": len(cpu) - bisect_right(cpu, LONG_WORK_CPU_S),
         }
 
 

@@ -72,9 +72,9 @@ GOAL_RATIO = 1.25
 GOAL_P99_MS = 0.2
 WITNESS_EXTRA_S = 8.0  # the run's start (processes, warm-up) and end around the schedule
 WITNESS_PERIOD_MS = DEFAULT_PERIOD_S * 1e3
+WITNESS_THRESHOLD_MS = DEFAULT_THRESHOLD_S * 1e3
 #: the control task's fixed work per cycle (s): about the ECU's median CPU per realtime tick
 CONTROL_WORK_S = 7.5e-5  # the ECU: p50 0.074 ms (emb-hil run --mode realtime, sine, 10 s)
-WITNESS_THRESHOLD_MS = DEFAULT_THRESHOLD_S * 1e3
 BUS_LABELS = {"emb-mesh": "emb-mesh (unix sockets, no server)",
               "remote": "python-can-remote 127.0.0.1 (virtual)"}
 
