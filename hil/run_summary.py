@@ -62,7 +62,9 @@ from plant.corner import BrakeCorner
 from plant.params import load_params
 
 SENDERS = {0x0A0: "ecu", 0x0B0: "plant", 0x0C0: "plant", 0x100: "vcu", 0x180: "ecu"}
-RECEIVERS = {0x0A0: ("plant", "vcu"), 0x0B0: ("ecu",), 0x0C0: ("ecu",), 0x100: ("ecu",),
+#: the nodes that receive each frame (their ``rx_ids``; the VCU takes CORNER_MotorState
+#: as the clock of a lockstep run, hil.nodes.vcu)
+RECEIVERS = {0x0A0: ("plant",), 0x0B0: ("ecu",), 0x0C0: ("ecu", "vcu"), 0x100: ("ecu",),
              0x180: ("vcu",)}
 
 

@@ -132,7 +132,7 @@ ROLE_SALT: dict[str, int] = {"plant": 1, "ecu": 2, "vcu": 3, "echo": 4}
 
 #: frames a lockstep node waits for before its next step (docs/architecture.md, cycle
 #: semantics): the ECU for ClampForce (+ MotorState, BrakeRequest every 10th cycle), the
-#: corner and the VCU for ECU_VoltageCmd. ECU_Status paces nobody.
+#: corner for ECU_VoltageCmd, the VCU for MotorState. ECU_Status paces nobody.
 LOCKSTEP_PACING_IDS = frozenset((0x0A0, 0x0B0, 0x0C0, 0x100))
 
 

@@ -4,12 +4,17 @@ Cycle semantics (docs/architecture.md): for ECU cycle k with k % 10 == 0 the req
 is the scenario's command at t = k T, rounded to the signal's LSB (1 N, half away
 from zero, saturated; :data:`firmware_model.scaling.CLAMP_FORCE`).
 
-* lockstep: request 0 is sent at the start; request k (k % 10 == 0, k < cycles) is
-  sent when ECU_VoltageCmd of cycle k - 1 arrives (the k-th voltage frame), so it
-  travels while the corner integrates cycle k - 1 and the ECU waits for it;
+* lockstep: request 0 is sent at the start; request k (k % 10 == 0, 0 < k < cycles)
+  is sent when CORNER_MotorState of cycle k arrives (the corner sends it every 10th
+  cycle, with ClampForce, once it has integrated cycle k - 1), so the VCU is woken once
+  per 10 cycles, not by every 1 ms frame. The ECU waits for all three frames of such a
+  cycle, so the order in which they arrive changes no result;
 * realtime: one tick per 10 ms of wall time, request at t = tick * 10 ms.
 
-It also receives ECU_Status (the DBC names the VCU as its receiver) and counts it.
+It receives ECU_Status (the DBC names the VCU as its receiver) and counts it.
+CORNER_MotorState it receives only as the clock of the lockstep run (the DBC's
+receiver is the ECU; the VCU does not decode it). It does not receive ECU_VoltageCmd
+(1 kHz, for the corner only): an ECU frame that wakes one process less per cycle.
 
 The frame is packed with the DBC layout and protected with E2E profile 2 (Data ID
 list from the DBC), exactly as the ECU's COM layer checks it.
@@ -23,7 +28,7 @@ from firmware_model.com_contract import VCU_BRAKE_REQUEST, load_contract
 from firmware_model.e2e import E2EP02Config, P02Protector
 from firmware_model.frames import CanFrame
 from firmware_model.scaling import CLAMP_FORCE
-from hil.nodes.monitor import ID_REQUEST, ID_STATUS, ID_VOLTAGE
+from hil.nodes.monitor import ID_MOTOR, ID_REQUEST, ID_STATUS
 from hil.scenarios import Scenario
 
 REQUEST_EVERY = 10  # ECU cycles per VCU_BrakeRequest
@@ -47,7 +52,7 @@ class VcuNode:
     """See the module docstring. ``cycles`` ECU cycles make the scenario."""
 
     name = "vcu"
-    rx_ids = (ID_VOLTAGE, ID_STATUS)
+    rx_ids = (ID_MOTOR, ID_STATUS)
 
     def __init__(self, scenario: Scenario, cycles: int, period_s: float = 1e-3) -> None:
         self.scenario = scenario
@@ -55,14 +60,15 @@ class VcuNode:
         self.ecu_period_s = period_s
         self.period_s = period_s * REQUEST_EVERY
         self.packer = RequestPacker()
-        self.voltage_frames = 0
+        self.motor_frames = 0  # CORNER_MotorState received (lockstep: the 10th cycles)
         self.status_frames = 0  # ECU_Status received (the VCU is its receiver)
         self.requests: list[int] = []
         self._ticks = 0
 
     @property
     def finished(self) -> bool:
-        return self.voltage_frames >= self.cycles or self._ticks * REQUEST_EVERY >= self.cycles
+        """Every request of the scenario sent (cycles 0, 10, ... below ``cycles``)."""
+        return len(self.requests) * REQUEST_EVERY >= self.cycles
 
     def request_raw(self, cycle: int) -> int:
         """The request of ECU cycle ``cycle`` in raw N."""
@@ -81,17 +87,17 @@ class VcuNode:
         if frame.arbitration_id == ID_STATUS:
             self.status_frames += 1
             return []
-        if frame.arbitration_id != ID_VOLTAGE:
+        if frame.arbitration_id != ID_MOTOR:
             return []
-        self.voltage_frames += 1
-        k = self.voltage_frames  # the cycle that comes next
-        if k % REQUEST_EVERY == 0 and k < self.cycles:
+        self.motor_frames += 1
+        k = (self.motor_frames - 1) * REQUEST_EVERY  # MotorState comes in cycles 0, 10, ...
+        if 0 < k < self.cycles:  # request 0 went at the start
             return self._request(k)
         return []
 
     # realtime
     def tick(self, rx: list[CanFrame]) -> list[CanFrame]:
-        self.voltage_frames += sum(1 for f in rx if f.arbitration_id == ID_VOLTAGE)
+        self.motor_frames += sum(1 for f in rx if f.arbitration_id == ID_MOTOR)
         self.status_frames += sum(1 for f in rx if f.arbitration_id == ID_STATUS)
         cycle = self._ticks * REQUEST_EVERY
         if cycle >= self.cycles:

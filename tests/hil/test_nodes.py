@@ -22,12 +22,15 @@ from hil.scenarios import get_scenario
 OPTS = NodeOptions("paper-fig7", duration_s_override=0.15)
 
 
-def test_vcu_sends_rounded_request_every_tenth_cycle_paced_by_voltage_frames():
+def test_vcu_sends_rounded_request_every_tenth_cycle_paced_by_motor_state_frames():
     vcu = NODE_FACTORIES["vcu"](OPTS)
     layout = load_contract().frame(VCU_BRAKE_REQUEST)
     frames = vcu.start()
-    for _ in range(OPTS.cycles):
-        frames += vcu.on_frame(CanFrame(ID_VOLTAGE, bytes(4)))
+    for k in range(OPTS.cycles):
+        assert vcu.on_frame(CanFrame(ID_VOLTAGE, bytes(4))) == []  # not its clock
+        if k % 10 == 0:  # the corner's MotorState of cycle k
+            frames += vcu.on_frame(CanFrame(ID_MOTOR, bytes(8)))
+    assert vcu.finished and ID_VOLTAGE not in vcu.rx_ids
     scenario = get_scenario("paper-fig7")
     expected = [CLAMP_FORCE.physical_to_raw(scenario.request_n(k * 1e-3)) for k in range(0, 150, 10)]
     got = [layout.unpack(f.data)["BrakeRequest_ClampForce"] for f in frames]
@@ -46,12 +49,22 @@ def test_ecu_runs_cycle_only_when_its_inputs_are_complete():
     for f in sensor_frames:
         out += ecu.on_frame(f)
     assert out == [] and ecu.cycle == 0  # cycle 0 also needs VCU_BrakeRequest
+    assert [g for f in sensor_frames for g in vcu.on_frame(f)] == []  # request 0: at start
     out = ecu.on_frame(vcu.start()[0])
     assert [f.arbitration_id for f in out] == [ID_VOLTAGE, ID_STATUS] and ecu.cycle == 1
     nxt = corner.on_frame(out[0])
     assert [f.arbitration_id for f in nxt] == [ID_FORCE]  # cycle 1: ClampForce only
     out = ecu.on_frame(nxt[0])
     assert [f.arbitration_id for f in out] == [ID_VOLTAGE] and ecu.cycle == 2
+    for _ in range(8):  # cycles 2..9
+        out = ecu.on_frame(corner.on_frame(out[0])[0])
+    sensor_frames = corner.on_frame(out[0])  # cycle 10: ClampForce + MotorState
+    out = [g for f in sensor_frames for g in ecu.on_frame(f)]
+    assert out == [] and ecu.cycle == 10  # still waits for the request of cycle 10
+    request = [g for f in sensor_frames for g in vcu.on_frame(f)]  # MotorState -> request 10
+    assert [f.arbitration_id for f in request] == [ID_REQUEST]
+    out = ecu.on_frame(request[0])
+    assert [f.arbitration_id for f in out] == [ID_VOLTAGE, ID_STATUS] and ecu.cycle == 11
 
 
 def test_corner_stops_after_the_scenarios_cycles():

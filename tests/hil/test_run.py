@@ -97,7 +97,8 @@ def test_summary_counts_frames_states_and_metrics(lockstep_runs):
     summary = lockstep_runs[0][1]
     frames = summary["frames"]
     assert frames["0x0A0"]["on_bus"] == CYCLES and frames["0x0A0"]["sent"] == CYCLES
-    assert frames["0x0A0"]["received"] == {"plant": CYCLES, "vcu": CYCLES}
+    assert frames["0x0A0"]["received"] == {"plant": CYCLES}  # the DBC's receiver only
+    assert frames["0x0C0"]["received"] == {"ecu": CYCLES // 10, "vcu": CYCLES // 10}
     assert frames["0x0B0"]["received"] == {"ecu": CYCLES}
     assert frames["0x0B0"]["receiver_checks"]["ecu"]["valid_frames"] == CYCLES
     assert frames["0x180"]["received"] == {"vcu": CYCLES // 10}
