@@ -1,4 +1,4 @@
-"""Which CPUs the processes of a run use (``emb-hil run --placement``).
+"""Which CPUs the processes of a run use, and how they wait (``emb-hil run --placement``).
 
 Lockstep is a strict ping-pong between the corner and the ECU: one integrates while the
 other waits. A frame that wakes a process on another CPU costs a cross-CPU wake-up (an
@@ -6,18 +6,27 @@ interrupt to that CPU; on a VM, a halted vCPU woken through its host), one that 
 process on the sender's own CPU only a context switch: on the 2-vCPU machine of this
 project the bare emb-mesh round trip was 0.04-0.055 ms with both ends on one CPU
 (`emb-hil bench hil`), 0.08-0.15 ms placed by the kernel and 0.12-0.13 ms pinned to two
-CPUs (a ping-pong script). So:
+CPUs (a ping-pong script). A waiter that busy-polls is never woken at all. So:
 
-* ``pair`` (the default): in lockstep the corner and the ECU share the first CPU this
-  process may use (they never need to run at the same time), the VCU and the recorder
-  (the ``emb-hil run`` process: monitor and log writer) the others, so their work on
-  each frame runs beside the pair instead of in its way. Realtime runs are not placed:
-  their priority (SCHED_FIFO) already keeps the others off them, and paired the corner
-  and the ECU tasks waited for each other on the shared CPU (measured: 10 and 9 ECU
-  overruns in 60 s paired against 3 and 2 unplaced, alternating runs; README). Nor are runs on a relayed bus (python-can-remote:
-  every frame crosses the server's process, measured slower paired). Fewer than two
-  CPUs: no placement;
-* ``none``: the kernel places every process.
+* ``split`` (the default): in lockstep the corner and the ECU get a CPU each (the first
+  two this process may use) and **busy-poll** for their answer (:data:`LOCKSTEP_SPIN_S`,
+  then they block), so no frame between them wakes anybody; the VCU runs beside the
+  ECU it sends to and the recorder (the ``emb-hil run`` process: monitor and log
+  writer) beside the corner, or both on the other CPUs where there are more than two;
+  the recorder **naps** (:data:`RECORDER_NAP_S`) when nothing waits instead of blocking,
+  so no frame wakes it either (a woken recorder preempted a busy-polling node: measured
+  0.17 ms per cycle blocking, 0.11 napping, 0.09 with no recorder). Its log keeps every
+  frame in order; the receive timestamps of a lockstep log (wall clock of a run faster
+  than real time, no meaning for the simulation) come in batches of up to one nap;
+* ``pair``: in lockstep the corner and the ECU share the first CPU (they never need to
+  run at the same time) and block; the VCU and the recorder use the others;
+* ``none``: the kernel places every process; everyone blocks.
+
+Realtime runs are never placed: their priority (SCHED_FIFO) already keeps the others off
+them, and paired the corner and the ECU tasks waited for each other on the shared CPU
+(measured: 10 and 9 ECU overruns in 60 s paired against 3 and 2 unplaced, alternating
+runs; README). Nor are runs on a relayed bus (python-can-remote: every frame crosses
+the server's process, measured slower paired), nor runs on fewer than two CPUs.
 
 Placement changes timing only; the frames, and so every lockstep result, are the same
 (tested). A CPU set is applied with ``os.sched_setaffinity`` by each process itself.
@@ -44,19 +53,55 @@ def _pair(mode: str, cpus: list[int], relayed: bool) -> Plan:
     return {"plant": pair, "ecu": pair, "vcu": rest, MONITOR: rest}
 
 
+def _split(mode: str, cpus: list[int], relayed: bool) -> Plan:
+    if mode != "lockstep" or len(cpus) < 2 or relayed:
+        return {}
+    corner, ecu, rest = frozenset(cpus[:1]), frozenset(cpus[1:2]), frozenset(cpus[2:])
+    return {"plant": corner, "ecu": ecu, "vcu": rest or ecu, MONITOR: rest or corner}
+
+
 def _none(mode: str, cpus: list[int], relayed: bool) -> Plan:
     return {}
 
 
-PLACEMENTS: dict[str, Callable[[str, list[int], bool], Plan]] = {"pair": _pair, "none": _none}
-DEFAULT_PLACEMENT = "pair"
+PLACEMENTS: dict[str, Callable[[str, list[int], bool], Plan]] = {
+    "split": _split, "pair": _pair, "none": _none}
+DEFAULT_PLACEMENT = "split"
+
+#: lockstep, corner and ECU on CPUs of their own: how long each busy-polls the bus for
+#: its answer before it blocks (s); the answer takes about one node's work, 0.02-0.05 ms
+LOCKSTEP_SPIN_S = 3e-4
+#: ... and how long the recorder then sleeps whenever nothing waits on the bus (s)
+RECORDER_NAP_S = 2e-3
+#: the two roles of the lockstep ping-pong
+PING_PONG = ("plant", "ecu")
+
+
+def busy_polling(plan: Plan) -> bool:
+    """True when the plan gives the corner and the ECU CPUs of their own (``split``):
+    then they busy-poll for each other's frames and the recorder naps. Sharing a CPU, a
+    busy-polling node would only keep its partner from running."""
+    corner, ecu = (plan.get(role, frozenset()) for role in PING_PONG)
+    return bool(corner) and bool(ecu) and not corner & ecu
+
+
+def lockstep_spin(plan: Plan) -> dict[str, float]:
+    """Role -> how long it busy-polls for its next frame in lockstep (s); roles not
+    named block at once."""
+    return dict.fromkeys(PING_PONG, LOCKSTEP_SPIN_S) if busy_polling(plan) else {}
+
+
+def recorder_nap(plan: Plan) -> float:
+    """How long the recorder sleeps when nothing waits (s); 0: it blocks on the bus."""
+    return RECORDER_NAP_S if busy_polling(plan) else 0.0
 
 
 def add_placement_argument(parser: argparse.ArgumentParser, more_help: str = "") -> None:
     """The ``--placement`` flag of `emb-hil run` and `emb-hil bench hil`."""
     parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
-                        help="CPUs of the processes: 'pair' (default) puts the corner and the "
-                        "ECU on one CPU in lockstep, the VCU and the recording process on the "
+                        help="CPUs of the processes in lockstep: 'split' (default) gives the "
+                        "corner and the ECU a CPU each, busy-polling for each other's frames; "
+                        "'pair' puts them on one CPU, the VCU and the recording process on the "
                         f"others (hil/placement.py); 'none' leaves it to the kernel{more_help}")
 
 

@@ -7,8 +7,9 @@
    the end (:mod:`hil.managed_bus`); any other :class:`hil.bus.BusSpec` is used as is;
 2. the nodes (corner/plant, ECU, VCU) start as separate processes
    (:class:`hil.nodes.hosts.ProcessNodes`) or, on ``--bus virtual``, as threads;
-   lockstep places the processes on CPUs (``placement``, :mod:`hil.placement`: the
-   corner and the ECU share one, this process and the VCU take the others);
+   lockstep places the processes on CPUs (``placement``, :mod:`hil.placement`: by
+   default the corner and the ECU get a CPU each and busy-poll for each other's
+   frames, and this process, the recorder, naps instead of blocking on the bus);
 3. this process joins the bus as a passive listener *before* the start signal:
    every frame goes to the logs (:class:`hil.canlog.CanLogs`) and the
    :class:`hil.nodes.monitor.BusMonitor` (counts, losses, E2E, trajectory);
@@ -53,7 +54,16 @@ from hil.clock import request_fifo_priority
 from hil.nodes.factory import NodeOptions, check_fault_mode, wrap_node_bus
 from hil.nodes.hosts import NodeFailed, ProcessNodes, ThreadNodes
 from hil.nodes.monitor import BusMonitor
-from hil.placement import DEFAULT_PLACEMENT, MONITOR, Plan, cpus_argv, pinned, plan_for
+from hil.placement import (
+    DEFAULT_PLACEMENT,
+    MONITOR,
+    Plan,
+    cpus_argv,
+    lockstep_spin,
+    pinned,
+    plan_for,
+    recorder_nap,
+)
 from hil.supervisor import Interrupted, Supervisor, raise_on_signals
 
 
@@ -119,8 +129,11 @@ def _listen(
     log: CanLogs,
     nodes: ProcessNodes | ThreadNodes,
     alive_check: Callable[[], str | None],
+    nap_s: float = 0.0,
 ) -> None:
-    """Record frames until the scenario's last voltage frame; raise RunFailed on trouble."""
+    """Record frames until the scenario's last voltage frame; raise RunFailed on trouble.
+    ``nap_s`` > 0: instead of blocking on the bus, sleep that long whenever nothing waits
+    (never woken by a frame: hil.placement.recorder_nap)."""
     total = cfg.options.cycles
     t0 = time.perf_counter()
     last_progress = next_check = t0
@@ -140,9 +153,11 @@ def _listen(
                 and time.perf_counter() - last_change > QUIET_S):
             break
         try:
-            msg = mon_bus.recv(0.05)
+            msg = mon_bus.recv(0.0 if nap_s else 0.05)
         except BUS_GONE_ERRORS as err:
             raise RunFailed(f"bus lost: {err!r}") from err
+        if msg is None and nap_s:
+            time.sleep(nap_s)
         now = time.perf_counter()
         if msg is not None:
             log.write(msg)
@@ -238,7 +253,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
                 plan = plan_for(cfg.placement, cfg.mode, relayed=spec.relayed)
                 placement = {role: cpus_argv(cpus) for role, cpus in plan.items()}
                 nodes = ProcessNodes(supervisor, spec, cfg.mode, cfg.options, workdir,
-                                     placement=plan)
+                                     placement=plan, spin_s=lockstep_spin(plan))
             mon_bus = open_bus(spec)  # the analyser's view: the wire, never wrapped
             nodes.start()
             if isinstance(nodes, ThreadNodes):
@@ -264,7 +279,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
             if MONITOR in placement:
                 placement[MONITOR] = applied  # what pinning gave ("any (...)" if refused)
             nodes.go(t0)
-            _listen(cfg, mon_bus, monitor, log, nodes, alive_check)
+            _listen(cfg, mon_bus, monitor, log, nodes, alive_check, recorder_nap(plan))
             loop_wall_s = monitor.last_voltage_wall_s - t0
         except RuntimeError as err:  # RunFailed, NodeFailed, a server that did not start
             error, code = str(err), 1

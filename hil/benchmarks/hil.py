@@ -57,7 +57,9 @@ from hil.placement import (
     DEFAULT_PLACEMENT,
     add_placement_argument,
     available_cpus,
+    busy_polling,
     cpus_argv,
+    lockstep_spin,
     pinned,
     plan_for,
 )
@@ -118,6 +120,11 @@ def _rtt_stats(rtts: list[float]) -> dict[str, float]:
     }
 
 
+def _median_of(before: dict, after: dict) -> float:
+    """The round-trip median of a pair of measurements (before and after the loop), ms."""
+    return statistics.fmean([before["median_ms"], after["median_ms"]])
+
+
 def _drain(bus, stop: threading.Event) -> None:  # noqa: ANN001
     while not stop.is_set():
         try:
@@ -127,14 +134,19 @@ def _drain(bus, stop: threading.Event) -> None:  # noqa: ANN001
 
 
 def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings: int,
-                    listeners: int = 0, cpus: frozenset[int] | None = None) -> dict:
+                    listeners: int = 0, cpus: frozenset[int] | None = None,
+                    echo_cpus: frozenset[int] | None = None, spin_s: float = 0.0) -> dict:
     """Round trips between this process and an echo node process over ``spec``;
     ``listeners`` extra clients (threads here) receive every frame meanwhile, as the
-    monitor, VCU and the other node do during a run; ``cpus``: the echo process and
-    this thread both run there (as a lockstep run places its corner and ECU)."""
+    monitor, VCU and the other node do during a run; ``cpus``: this thread runs there,
+    ``echo_cpus`` (default: ``cpus``) the echo process; ``spin_s``: both ends busy-poll
+    that long for each frame before blocking (as a lockstep run places its corner and
+    ECU and lets them wait)."""
+    echo_cpus = echo_cpus or cpus
     sub = Path(tempfile.mkdtemp(prefix="echo-", dir=workdir))  # fresh ready/go files
     echo = ProcessNodes(supervisor, spec, "lockstep", NodeOptions(), sub, roles=("echo",),
-                        placement={"echo": cpus} if cpus else None)
+                        placement={"echo": echo_cpus} if echo_cpus else None,
+                        spin_s={"echo": spin_s})
     echo.start()
     bus = None
     stop = threading.Event()
@@ -147,8 +159,8 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
         bus = open_bus(spec, can_filters=[{"can_id": 0x7E8, "can_mask": 0x7FF, "extended": False}])
         echo.go(time.perf_counter())
         with pinned(cpus):
-            measure_round_trips(bus, min(200, pings))  # warm-up
-            rtts = measure_round_trips(bus, pings)
+            measure_round_trips(bus, min(200, pings), spin_s=spin_s)  # warm-up
+            rtts = measure_round_trips(bus, pings, spin_s=spin_s)
     finally:
         stop.set()
         for t in threads:
@@ -160,7 +172,8 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
     if len(rtts) < pings:
         raise RuntimeError(f"bare round trip: only {len(rtts)} of {pings} PONGs came back")
     return {**_rtt_stats(rtts), "clients": 2 + listeners,
-            "cpus": cpus_argv(cpus) if cpus else "any"}
+            "cpus": cpus_argv(cpus) if cpus else "any",
+            "echo_cpus": cpus_argv(echo_cpus) if echo_cpus else "any", "spin_s": spin_s}
 
 
 def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
@@ -173,7 +186,11 @@ def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
     opts = NodeOptions(scenario, duration_s_override=cycles * 1e-3)
     corner, ecu, vcu = (NODE_FACTORIES[r](opts) for r in ("plant", "ecu", "vcu"))
     spent = {"ecu": 0.0, "plant": 0.0, "vcu": 0.0}
-    pending = corner.start() + vcu.start()
+    sensors = corner.start()
+    pending = sensors + vcu.start()
+    for frame in sensors:  # the VCU counts the corner's cycles by its MotorState frames
+        if frame.arbitration_id in vcu.rx_ids:
+            vcu.on_frame(to_frame(to_message(frame)))
     clock = time.perf_counter
     for _ in range(cycles):
         t0 = clock()
@@ -181,35 +198,40 @@ def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
         for frame in pending:
             out += ecu.on_frame(to_frame(to_message(frame)))
         t1 = clock()
-        volts = [f for f in out if f.arbitration_id == 0x0A0]
-        pending = []
-        for frame in volts:
-            pending += corner.on_frame(to_frame(to_message(frame)))
+        sensors = []
+        for frame in out:
+            if frame.arbitration_id in corner.rx_ids:
+                sensors += corner.on_frame(to_frame(to_message(frame)))
         t2 = clock()
-        for frame in volts:
-            pending += vcu.on_frame(to_frame(to_message(frame)))
+        pending = list(sensors)
+        for frame in sensors + out:
+            if frame.arbitration_id in vcu.rx_ids:
+                pending += vcu.on_frame(to_frame(to_message(frame)))
         t3 = clock()
         spent["ecu"] += t1 - t0
         spent["plant"] += t2 - t1
         spent["vcu"] += t3 - t2
+    if ecu.cycle != cycles:  # a loop that stopped early would time nothing
+        raise RuntimeError(f"node work: the ECU ran {ecu.cycle} of {cycles} cycles")
     per = {k: v / cycles * 1e3 for k, v in spent.items()}
-    return {**per, "total": sum(per.values())}
+    return {**per, "total": sum(per.values()), "ecu_cycles": ecu.cycle}
 
 
 def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.Namespace) -> dict:
-    """Bare round trip (before, after, with 2 more listeners; with ``--placement pair``
-    also both ends on the corner's and ECU's CPU) and the lockstep loop on a fresh
-    ``interface`` bus owned by this run (hil.managed_bus). The goal's baseline is the
-    round trip placed as the loop's pair is (like for like)."""
-    pair_cpus = plan_for(args.placement, "lockstep",
-                         relayed=BusSpec(interface=interface).relayed).get("plant")
+    """Bare round trip (before, after, with 2 more listeners; where the loop is placed
+    also with its ends placed and waiting as the loop's corner and ECU, and both on the
+    corner's CPU, blocking) and the lockstep loop on a fresh ``interface`` bus owned by
+    this run (hil.managed_bus). The goal's baseline is the round trip placed and
+    waiting as the loop's corner and ECU are (like for like)."""
+    plan = plan_for(args.placement, "lockstep", relayed=BusSpec(interface=interface).relayed)
+    alike = {"cpus": plan.get("plant"), "echo_cpus": plan.get("ecu"),
+             "spin_s": lockstep_spin(plan).get("plant", 0.0)}
     manager = start_managed_bus(BusSpec(interface=interface), sup)
     try:
         spec = manager.spec()
         print(f"bench hil [{interface}]: bare round trip ...", file=sys.stderr, flush=True)
         before = bare_round_trip(spec, sup, workdir, args.pings)
-        same_before = bare_round_trip(spec, sup, workdir, args.pings, cpus=pair_cpus) \
-            if pair_cpus else None
+        alike_before = bare_round_trip(spec, sup, workdir, args.pings, **alike) if plan else None
         print(f"bench hil [{interface}]: lockstep ...", file=sys.stderr, flush=True)
         options = NodeOptions(args.scenario, duration_s_override=args.duration)
         cfg = RunConfig(options=options, mode="lockstep", bus=spec, progress=True,
@@ -219,22 +241,23 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
             raise RuntimeError(f"lockstep run on {interface} failed: {result.error}")
         summary = build_summary(result, cfg, reference=False)
         after = bare_round_trip(spec, sup, workdir, args.pings)
-        same_after = bare_round_trip(spec, sup, workdir, args.pings, cpus=pair_cpus) \
-            if pair_cpus else None
+        alike_after = bare_round_trip(spec, sup, workdir, args.pings, **alike) if plan else None
+        one_cpu = bare_round_trip(spec, sup, workdir, args.pings, cpus=plan.get("plant")) \
+            if plan and busy_polling(plan) else None
         loaded = bare_round_trip(spec, sup, workdir, args.pings, listeners=2)
     finally:
         manager.stop()
     cycles = summary["cycles_completed"]
     cycle_ms = result.loop_wall_s / cycles * 1e3
-    free_ms = statistics.fmean([before["median_ms"], after["median_ms"]])
+    free_ms = _median_of(before, after)
     rtt = {"before": before, "after": after, "free_median_ms": free_ms, "with_2_listeners": loaded}
-    if same_before and same_after:
-        rtt["same_cpu"] = {"before": same_before, "after": same_after,
-                           "median_ms": statistics.fmean([same_before["median_ms"],
-                                                          same_after["median_ms"]])}
-    # like for like: the loop's pair shares a CPU, so does the baseline's
-    rtt["median_ms"] = rtt["same_cpu"]["median_ms"] if "same_cpu" in rtt else free_ms
-    rtt["placement"] = cpus_argv(pair_cpus) if pair_cpus else "any"
+    if alike_before and alike_after:
+        rtt["placed_alike"] = {"before": alike_before, "after": alike_after,
+                               "median_ms": _median_of(alike_before, alike_after)}
+    if one_cpu:
+        rtt["one_cpu_blocking"] = one_cpu
+    # like for like: the baseline's ends are placed and wait as the loop's corner and ECU
+    rtt["median_ms"] = rtt["placed_alike"]["median_ms"] if "placed_alike" in rtt else free_ms
     return {
         "bare_round_trip": rtt,
         "lockstep": {
@@ -243,6 +266,8 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
             "sim_s_per_wall_s": summary["sim_s_per_wall_s"],
             "cycle_ms": cycle_ms,
             "placement": result.placement or {},
+            # how long each node busy-polled for its frames (its own stats)
+            "spin_s": {r: result.node_stats.get(r, {}).get("spin_s") for r in ("plant", "ecu", "vcu")},
             "cycle_over_round_trip": cycle_ms / rtt["median_ms"],
             "cycle_over_free_round_trip": cycle_ms / free_ms,
             "cycle_over_round_trip_4_clients": cycle_ms / loaded["median_ms"],
@@ -351,12 +376,19 @@ def _bus_lines(label: str, fig: dict, c: dict[str, float]) -> list[str]:
         f"p99 {rt['before']['p99_ms']:.3f} ms; with 2 more listening clients (4, as in a "
         f"run): median {rt['with_2_listeners']['median_ms']:.3f} ms",
     ]
-    if "same_cpu" in rt:
-        same = rt["same_cpu"]
+    if "placed_alike" in rt:
+        same = rt["placed_alike"]
+        first = same["before"]
+        waits = (f"busy-polling {first['spin_s'] * 1e3:.1f} ms, then blocking"
+                 if first["spin_s"] else "blocking")
         lines.append(
-            f"[{label}] bare round trip, both ends on CPU {rt['placement']} (as the loop's "
-            f"corner and ECU): median {same['before']['median_ms']:.3f} / "
+            f"[{label}] bare round trip, ends on CPU {first['cpus']} / {first['echo_cpus']}, "
+            f"{waits}, as the loop's corner and ECU: median {same['before']['median_ms']:.3f} / "
             f"{same['after']['median_ms']:.3f} ms (before/after): the goal's baseline")
+    if "one_cpu_blocking" in rt:
+        one = rt["one_cpu_blocking"]
+        lines.append(f"[{label}] bare round trip, both ends on CPU {one['cpus']}, blocking (the "
+                     f"'pair' placement's baseline): median {one['median_ms']:.3f} ms")
     bound = (rt["median_ms"] + c["total"]) / rt["median_ms"]
     placed = ", ".join(f"{r} {cpus}" for r, cpus in ls["placement"].items()) or "by the kernel"
     lines += [

@@ -13,7 +13,9 @@ constructor filters from ``node.rx_ids``; standard 11-bit frames; per-identifier
 sent/received counts; the stop flag is checked at least every ``poll_s``; every
 loop is bounded in wall time (``max_wall_s``); a bus whose transport is gone raises
 :class:`BusLost`; realtime cycles are paced by :class:`hil.clock.RealtimeClock`
-(the waiting time is spent draining the bus).
+(the waiting time is spent draining the bus). ``spin_s`` is how long the runner
+busy-polls the bus before it blocks: in realtime before each release, in lockstep for
+the next frame (a node with a CPU of its own, hil.placement ``split``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import can
 
@@ -33,6 +35,7 @@ from hil.clock import RealtimeClock, RunQueueWait, without_gc_pauses
 from hil.cycle_diagnosis import CycleDiagnosis
 
 MODES = ("lockstep", "realtime")
+T = TypeVar("T")
 
 
 class BusLost(RuntimeError):
@@ -56,6 +59,19 @@ class FrameNode(Protocol):
     def tick(self, rx: list[CanFrame]) -> list[CanFrame]: ...
 
     def stats(self) -> dict: ...
+
+
+def poll_then_block(recv: Callable[[float], T | None], spin_s: float, timeout_s: float,
+                    now: Callable[[], float] = time.perf_counter) -> T | None:
+    """``recv(0)`` again and again for up to ``spin_s`` (busy-polling: no wake-up is
+    needed when the frame comes), then, if nothing came, ``recv(timeout_s)`` once."""
+    if spin_s > 0:
+        until = now() + spin_s
+        while True:
+            got = recv(0.0)
+            if got is not None or now() >= until:
+                return got if got is not None else recv(timeout_s)
+    return recv(timeout_s)
 
 
 def to_message(frame: CanFrame) -> can.Message:
@@ -157,7 +173,7 @@ class NodeRunner:
         while not self.stop.is_set() and self.now() < deadline:
             if self.exit_when_finished and self.node.finished:
                 return
-            frame = self._recv(self.poll_s)
+            frame = poll_then_block(self._recv, self.spin_s, self.poll_s, self.now)
             if frame is not None:
                 self._send(self.node.on_frame(frame))
 

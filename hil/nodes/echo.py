@@ -46,10 +46,15 @@ class EchoNode:
         return {"echoed": self.echoed}
 
 
-def measure_round_trips(bus, count: int, timeout_s: float = 1.0) -> list[float]:  # noqa: ANN001
+def measure_round_trips(bus, count: int, timeout_s: float = 1.0,  # noqa: ANN001
+                        spin_s: float = 0.0) -> list[float]:
     """Send ``count`` PINGs back to back over ``bus``, each after the previous PONG;
-    return the round-trip times in s (a lost PONG ends the measurement early)."""
+    return the round-trip times in s (a lost PONG ends the measurement early).
+    ``spin_s``: busy-poll that long for each answer before blocking, as a lockstep
+    node with a CPU of its own does (hil.nodes.base.poll_then_block)."""
     import can
+
+    from hil.nodes.base import poll_then_block
 
     rtts: list[float] = []
     for i in range(count):
@@ -58,7 +63,7 @@ def measure_round_trips(bus, count: int, timeout_s: float = 1.0) -> list[float]:
         bus.send(can.Message(arbitration_id=PING_ID, data=payload, is_extended_id=False))
         deadline = t0 + timeout_s
         while True:
-            msg = bus.recv(timeout=max(0.0, deadline - time.perf_counter()))
+            msg = poll_then_block(bus.recv, spin_s, max(0.0, deadline - time.perf_counter()))
             if msg is None:
                 return rtts
             if msg.arbitration_id == PONG_ID and bytes(msg.data) == payload:

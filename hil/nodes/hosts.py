@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from hil.bus import BusSpec, close_bus, id_filters, open_bus
@@ -46,9 +46,12 @@ class ProcessNodes:
         roles: Sequence[str] = ROLES,
         ready_timeout_s: float = 90.0,
         placement: Plan | None = None,
+        spin_s: Mapping[str, float] | None = None,
     ) -> None:
         self.supervisor = supervisor
         self.placement = dict(placement or {})  # role -> CPUs (hil.placement)
+        # role -> how long it busy-polls for a frame in lockstep (hil.placement.lockstep_spin)
+        self.spin_s = dict(spin_s or {})
         self.spec = spec
         self.mode = mode
         self.options = options
@@ -75,6 +78,8 @@ class ProcessNodes:
             ]
             if role in self.placement:
                 argv += ["--cpus", cpus_argv(self.placement[role])]
+            if self.mode == "lockstep" and self.spin_s.get(role, 0.0) > 0:
+                argv += ["--lockstep-spin", repr(self.spin_s[role])]
             self.children[role] = self.supervisor.start(role, NODE_MODULE, argv)
 
     def _describe_failures(self, exits: Sequence[ChildExit]) -> str:

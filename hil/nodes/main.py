@@ -43,6 +43,7 @@ from hil.nodes.factory import (
 
 EXIT_BUS_LOST = 3
 EXIT_NO_GO = 4
+MAX_LOCKSTEP_SPIN_S = 0.01
 
 
 def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) -> None:
@@ -59,6 +60,10 @@ def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) ->
                         help="stop after this many wall seconds (default 3600)")
     parser.add_argument("--exit-when-finished", action="store_true",
                         help="exit when the node's part of the scenario is done")
+    parser.add_argument("--lockstep-spin", type=float, default=0.0, metavar="S",
+                        help="lockstep: busy-poll this long for the next frame before blocking "
+                        f"(s, 0..{MAX_LOCKSTEP_SPIN_S}; default 0; `emb-hil run` sets it for a "
+                        "corner and an ECU on CPUs of their own, hil/placement.py)")
     parser.add_argument("--cpus", default=None, metavar="LIST",
                         help="run on these CPUs only, e.g. 0 or 1,2 (default: any; "
                         "`emb-hil run` places its nodes itself, see hil/placement.py)")
@@ -80,6 +85,9 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
              stop: threading.Event) -> int:
     """Build, connect, run and report one node; returns the exit code."""
     check_fault_mode(options, args.mode)  # InputError before anything starts
+    if not 0.0 <= args.lockstep_spin <= MAX_LOCKSTEP_SPIN_S:
+        raise InputError(f"--lockstep-spin {args.lockstep_spin}: must be in "
+                         f"[0, {MAX_LOCKSTEP_SPIN_S}] s")
     cpus = parse_cpus(args.cpus) if args.cpus is not None else frozenset()
     node = NODE_FACTORIES[role](options)
     spec = spec_from_args(args)
@@ -89,7 +97,7 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
         bus,
         stop=stop,
         max_wall_s=args.max_wall,
-        spin_s=getattr(node, "spin_s", 0.0) if args.mode == "realtime" else 0.0,
+        spin_s=getattr(node, "spin_s", 0.0) if args.mode == "realtime" else args.lockstep_spin,
         exit_when_finished=args.exit_when_finished,
     )
     code = 0
@@ -112,7 +120,8 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
     finally:
         if args.stats is not None:
             tmp = args.stats.with_suffix(".tmp")
-            stats = {**runner.stats(), "scheduler": scheduler, "cpus": placed}
+            stats = {**runner.stats(), "scheduler": scheduler, "cpus": placed,
+                     "spin_s": runner.spin_s}
             tmp.write_text(json.dumps(stats, indent=1))
             tmp.replace(args.stats)
         close_bus(bus)

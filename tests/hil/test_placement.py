@@ -13,7 +13,18 @@ import pytest
 from firmware_model.errors import InputError
 from hil.bus import BusSpec
 from hil.nodes.factory import NodeOptions
-from hil.placement import MONITOR, available_cpus, parse_cpus, pinned, plan_for
+from hil.placement import (
+    LOCKSTEP_SPIN_S,
+    MONITOR,
+    RECORDER_NAP_S,
+    available_cpus,
+    busy_polling,
+    lockstep_spin,
+    parse_cpus,
+    pinned,
+    plan_for,
+    recorder_nap,
+)
 from hil.run import RunConfig, run_hil
 from hil.run_summary import build_summary
 
@@ -25,13 +36,29 @@ def test_pair_puts_corner_and_ecu_on_the_first_cpu_and_the_rest_elsewhere():
     assert plan == {"plant": {1}, "ecu": {1}, "vcu": {2, 3}, MONITOR: {2, 3}}
 
 
+def test_split_gives_corner_and_ecu_a_cpu_each_and_they_busy_poll():
+    two = plan_for("split", "lockstep", [1, 0])
+    assert two == {"plant": {0}, "ecu": {1}, "vcu": {1}, MONITOR: {0}}
+    assert plan_for("split", "lockstep", [0, 1, 2, 3]) == {
+        "plant": {0}, "ecu": {1}, "vcu": {2, 3}, MONITOR: {2, 3}}
+    assert busy_polling(two) and lockstep_spin(two) == {"plant": LOCKSTEP_SPIN_S,
+                                                        "ecu": LOCKSTEP_SPIN_S}
+    assert recorder_nap(two) == RECORDER_NAP_S > 0
+
+
+def test_nodes_that_share_a_cpu_or_are_not_placed_never_busy_poll():
+    for plan in (plan_for("pair", "lockstep", [0, 1]), {}, {"plant": {0}}):
+        assert not busy_polling(plan) and lockstep_spin(plan) == {} and recorder_nap(plan) == 0
+
+
+@pytest.mark.parametrize("policy", ["split", "pair"])
 @pytest.mark.parametrize("mode, cpus, relayed", [
     ("realtime", [0, 1], False),  # paired, the two tasks waited for each other (measured)
     ("lockstep", [0], False),  # nothing to spread over
     ("lockstep", [0, 1], True),  # python-can-remote: every frame crosses the server
 ])
-def test_pair_places_nothing_where_it_does_not_help(mode, cpus, relayed):
-    assert plan_for("pair", mode, cpus, relayed=relayed) == {}
+def test_placement_places_nothing_where_it_does_not_help(policy, mode, cpus, relayed):
+    assert plan_for(policy, mode, cpus, relayed=relayed) == {}
 
 
 def test_none_places_nothing_and_an_unknown_policy_is_an_input_error():
@@ -77,17 +104,21 @@ def _lockstep(placement: str):
     return result, build_summary(result, cfg, reference=False)
 
 
-def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_frames():
-    plan = plan_for("pair", "lockstep")
+@pytest.mark.parametrize("policy", ["split", "pair"])
+def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_frames(policy):
+    plan = plan_for(policy, "lockstep")
     before = os.sched_getaffinity(0)
-    placed, placed_summary = _lockstep("pair")
+    placed, placed_summary = _lockstep(policy)
     free, free_summary = _lockstep("none")
     want = {role: ",".join(str(c) for c in sorted(cpus)) for role, cpus in plan.items()}
     # the recorder's entry is what pinning it returned: the CPUs it ran on
     assert placed.placement == want and placed_summary["placement"] == want
+    spin = lockstep_spin(plan)  # split: the corner and the ECU busy-poll, nobody else
     for role in ("plant", "ecu", "vcu"):
         assert placed.node_stats[role]["cpus"] == want.get(role, "any")
         assert free.node_stats[role]["cpus"] == "any"
+        assert placed.node_stats[role]["spin_s"] == spin.get(role, 0.0)
+        assert free.node_stats[role]["spin_s"] == 0.0
     assert free.placement == {}
     assert placed.monitor.voltage_frames == free.monitor.voltage_frames
     assert placed_summary["voltage_frames_sha256"] == free_summary["voltage_frames_sha256"]

@@ -26,11 +26,14 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     lock = fig["lockstep"]
     assert lock["cycles"] == 100 and lock["cycle_ms"] > 0
     assert lock["cycle_over_round_trip"] == lock["cycle_ms"] / rtt["median_ms"]
-    # like for like: the baseline is placed as the loop's corner and ECU are
+    # like for like: the baseline is placed and waits as the loop's corner and ECU do
     if lock["placement"]:
-        assert rtt["placement"] == lock["placement"]["plant"] == lock["placement"]["ecu"]
-        assert rtt["median_ms"] == rtt["same_cpu"]["median_ms"]
-        assert rtt["same_cpu"]["before"]["cpus"] == rtt["placement"]
+        alike = rtt["placed_alike"]
+        assert rtt["median_ms"] == alike["median_ms"]
+        for run in (alike["before"], alike["after"]):
+            assert run["cpus"] == lock["placement"]["plant"]
+            assert run["echo_cpus"] == lock["placement"]["ecu"]
+            assert run["spin_s"] == lock["spin_s"]["plant"] == lock["spin_s"]["ecu"]
     else:
         assert rtt["median_ms"] == rtt["free_median_ms"]
     assert lock["cycle_over_free_round_trip"] == lock["cycle_ms"] / rtt["free_median_ms"]
@@ -56,3 +59,14 @@ def test_bench_hil_refuses_control_work_longer_than_the_period():
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--control-work 0.002: must be in [0, 0.001) s" in lines[0]
+
+
+def test_node_work_runs_every_cycle_of_the_three_nodes():
+    """The bound's work is timed over a loop that really runs (it raises if the ECU
+    stops short of the cycles, e.g. when the VCU's clock frame is not fed)."""
+    from hil.benchmarks.hil import node_compute_ms
+
+    work = node_compute_ms("step", cycles=60)
+    assert work["ecu_cycles"] == 60
+    assert work["ecu"] > 0 and work["plant"] > 0 and work["vcu"] > 0
+    assert work["total"] == work["ecu"] + work["plant"] + work["vcu"]
