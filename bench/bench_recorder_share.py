@@ -1,16 +1,18 @@
 """Benchmark: what the recorder costs a lockstep cycle.
 
-Usage: python bench/bench_recorder_share.py [--cycles N] [--rounds R]
+Usage: python bench/bench_recorder_share.py [--cycles N] [--rounds R] [--placement P]
 
 Starts the three nodes as `emb-hil node` processes on a fresh emb-mesh directory,
-placed as `emb-hil run` places them (corner and ECU on this process's first CPU, VCU on
-its second), and times ``--cycles`` lockstep cycles (scenario ``sine``, from the go
-signal until the corner process has exited, the same end for every way) with this
-process on the second CPU as the recorder in one of three ways, ``--rounds`` times
-each, interleaved:
+placed and waiting as `emb-hil run --placement P` places them (hil.placement; default
+``split``: corner and ECU on a CPU each, busy-polling), and times ``--cycles`` lockstep
+cycles (scenario ``sine``, from the go signal until the corner process has exited, the
+same end for every way) with this process on the recorder's CPUs as the recorder in one
+of three ways, ``--rounds`` times each, interleaved:
 
-* ``block``: receives with a timeout, as `emb-hil run` does (woken by every frame);
-* ``nap``: polls, and sleeps 2 ms whenever nothing is waiting (never woken by a frame);
+* ``block``: receives with a timeout (woken by every frame), as `emb-hil run` does
+  with ``--placement pair`` or ``none``;
+* ``nap``: polls, and sleeps hil.placement.RECORDER_NAP_S (2 ms) whenever nothing is
+  waiting (never woken by a frame), as `emb-hil run` does with ``split``;
 * ``none``: not on the bus at all.
 
 Prints ms per cycle for each. Needs two CPUs; only unix sockets in a temporary
@@ -31,25 +33,28 @@ from pathlib import Path
 import can
 
 import hil.meshbus  # noqa: F401 - registers the emb-mesh interface
+from hil.placement import MONITOR, RECORDER_NAP_S, Plan, cpus_argv, lockstep_spin, plan_for
 
 ID_VOLTAGE = 0x0A0
 ROUND_LIMIT_S = 60.0
 
 
-def one_round(mode: str, cycles: int, pair_cpu: int, other_cpu: int) -> float:
-    """ms per lockstep cycle with the recorder in ``mode``."""
+def one_round(mode: str, cycles: int, plan: Plan) -> float:
+    """ms per lockstep cycle with the recorder in ``mode``, the nodes placed by ``plan``."""
     work = Path(tempfile.mkdtemp(prefix="emb-hil-recorder-"))
     mesh, go = work / "mesh", work / "go"
     procs: list[subprocess.Popen] = []
     bus = None
     own_cpus = os.sched_getaffinity(0)  # the children must not inherit one CPU alone
-    roles = {"plant": pair_cpu, "ecu": pair_cpu, "vcu": other_cpu}
+    roles = ("plant", "ecu", "vcu")
+    spin = lockstep_spin(plan)
     try:
-        for role, cpu in roles.items():
+        for role in roles:
             cmd = [sys.executable, "-m", "hil.nodes.main", role, "--mode", "lockstep",
                    "--scenario", "sine", "--duration", repr(cycles * 1e-3), "--bus", "emb-mesh",
                    "--channel", str(mesh), "--ready-file", str(work / f"{role}.ready"),
-                   "--go-file", str(go), "--cpus", str(cpu), "--max-wall", repr(ROUND_LIMIT_S)]
+                   "--go-file", str(go), "--cpus", cpus_argv(plan[role]),
+                   "--lockstep-spin", repr(spin.get(role, 0.0)), "--max-wall", repr(ROUND_LIMIT_S)]
             if role == "plant":
                 cmd.append("--exit-when-finished")
             procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
@@ -60,7 +65,7 @@ def one_round(mode: str, cycles: int, pair_cpu: int, other_cpu: int) -> float:
             if time.monotonic() > limit or any(p.poll() is not None for p in procs):
                 raise RuntimeError("a node did not start")
             time.sleep(0.01)
-        os.sched_setaffinity(0, {other_cpu})
+        os.sched_setaffinity(0, plan[MONITOR])
         time.sleep(0.2)
         t0 = time.perf_counter()
         go.write_text(repr(t0))
@@ -69,7 +74,7 @@ def one_round(mode: str, cycles: int, pair_cpu: int, other_cpu: int) -> float:
             msg = bus.recv(0.05 if mode == "block" else 0.0)
             if msg is None:
                 if mode == "nap":
-                    time.sleep(0.002)
+                    time.sleep(RECORDER_NAP_S)
                 continue
             voltages += msg.arbitration_id == ID_VOLTAGE
         if mode != "none" and voltages < cycles:
@@ -100,23 +105,28 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=5000)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--placement", choices=("split", "pair"), default="split",
+                        help="how the nodes are placed and wait (hil.placement; default split)")
     args = parser.parse_args(argv)
     if not 100 <= args.cycles <= 100_000 or not 1 <= args.rounds <= 10:
         print("bench_recorder_share: error: --cycles must be in [100, 100000], --rounds in "
               "[1, 10]", file=sys.stderr)
         return 2
-    cpus = sorted(os.sched_getaffinity(0))
-    if len(cpus) < 2:
+    plan = plan_for(args.placement, "lockstep")
+    if not plan:
         print("bench_recorder_share: error: needs two CPUs", file=sys.stderr)
         return 2
     results: dict[str, list[float]] = {"block": [], "nap": [], "none": []}
     try:
         for _ in range(args.rounds):
             for mode in results:
-                results[mode].append(one_round(mode, args.cycles, cpus[0], cpus[1]))
+                results[mode].append(one_round(mode, args.cycles, plan))
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f"bench_recorder_share: failed: {err}", file=sys.stderr)
         return 1
+    placed = ", ".join(f"{role} {cpus_argv(cpus)}" for role, cpus in plan.items())
+    print(f"placement {args.placement} ({placed}; busy-polling: "
+          f"{', '.join(lockstep_spin(plan)) or 'nobody'})")
     for mode, ms in results.items():
         print(f"recorder {mode:<5}: " + ", ".join(f"{m:.4f}" for m in ms) + " ms per cycle")
     return 0

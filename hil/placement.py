@@ -13,14 +13,18 @@ CPUs (a ping-pong script). A waiter that busy-polls is never woken at all. So:
   then they block), so no frame between them wakes anybody; the VCU runs beside the
   ECU it sends to and the recorder (the ``emb-hil run`` process: monitor and log
   writer) beside the corner, or both on the other CPUs where there are more than two;
-  the recorder **naps** (:data:`RECORDER_NAP_S`) when nothing waits instead of blocking,
-  so no frame wakes it either (a woken recorder preempted a busy-polling node: measured
-  0.17 ms per cycle blocking, 0.11 napping, 0.09 with no recorder). Its log keeps every
-  frame in order; the receive timestamps of a lockstep log (wall clock of a run faster
-  than real time, no meaning for the simulation) come in batches of up to one nap;
 * ``pair``: in lockstep the corner and the ECU share the first CPU (they never need to
   run at the same time) and block; the VCU and the recorder use the others;
 * ``none``: the kernel places every process; everyone blocks.
+
+In a placed run the recorder **naps** (:data:`RECORDER_NAP_S`) when nothing waits
+instead of blocking, so no frame wakes it: woken by every frame it preempted a
+busy-polling node, and on a CPU of its own each frame sent to it woke that CPU
+(`python bench/bench_recorder_share.py`, ms per cycle blocking / napping / no recorder:
+split 0.192 / 0.117-0.125 / 0.093-0.104, pair 0.199-0.204 / 0.161-0.185 /
+0.163-0.173). Its log keeps every frame in order; the receive timestamps of a lockstep
+log (the wall clock of a run faster than real time, no meaning for the simulation) come
+in batches of up to one nap.
 
 Realtime runs are never placed: their priority (SCHED_FIFO) already keeps the others off
 them, and paired the corner and the ECU tasks waited for each other on the shared CPU
@@ -92,8 +96,11 @@ def lockstep_spin(plan: Plan) -> dict[str, float]:
 
 
 def recorder_nap(plan: Plan) -> float:
-    """How long the recorder sleeps when nothing waits (s); 0: it blocks on the bus."""
-    return RECORDER_NAP_S if busy_polling(plan) else 0.0
+    """How long the recorder sleeps when nothing waits (s); 0: it blocks on the bus.
+    It naps in every placed (lockstep) run: woken by every frame it preempts a
+    busy-polling node (``split``), and on a CPU of its own each frame sent to it wakes
+    that CPU (``pair``; measured, README)."""
+    return RECORDER_NAP_S if plan else 0.0
 
 
 def add_placement_argument(parser: argparse.ArgumentParser, more_help: str = "") -> None:

@@ -48,7 +48,13 @@ def test_split_gives_corner_and_ecu_a_cpu_each_and_they_busy_poll():
 
 def test_nodes_that_share_a_cpu_or_are_not_placed_never_busy_poll():
     for plan in (plan_for("pair", "lockstep", [0, 1]), {}, {"plant": {0}}):
-        assert not busy_polling(plan) and lockstep_spin(plan) == {} and recorder_nap(plan) == 0
+        assert not busy_polling(plan) and lockstep_spin(plan) == {}
+
+
+def test_the_recorder_naps_in_placed_runs_only():
+    assert recorder_nap(plan_for("pair", "lockstep", [0, 1])) == RECORDER_NAP_S
+    assert recorder_nap(plan_for("none", "lockstep", [0, 1])) == 0.0
+    assert recorder_nap(plan_for("split", "realtime", [0, 1])) == 0.0
 
 
 @pytest.mark.parametrize("policy", ["split", "pair"])
