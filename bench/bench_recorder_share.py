@@ -1,6 +1,7 @@
 """Benchmark: what the recorder costs a lockstep cycle.
 
 Usage: python bench/bench_recorder_share.py [--cycles N] [--rounds R] [--placement P]
+                                           [--nodes real|null]
 
 Starts the three nodes as `emb-hil node` processes on a fresh emb-mesh directory,
 placed and waiting as `emb-hil run --placement P` places them (hil.placement; default
@@ -15,7 +16,9 @@ of three ways, ``--rounds`` times each, interleaved:
   waiting (never woken by a frame), as `emb-hil run` does with ``split``;
 * ``none``: not on the bus at all.
 
-Prints ms per cycle for each. Needs two CPUs; only unix sockets in a temporary
+With ``--nodes null`` the nodes are the null nodes (hil.nodes.null: the same frames,
+no work), so the figures split the loop's floor into the recorder's share and the
+rest. Prints ms per cycle for each. Needs two CPUs; only unix sockets in a temporary
 directory; every wait is bounded (60 s per round).
 """
 
@@ -39,8 +42,9 @@ ID_VOLTAGE = 0x0A0
 ROUND_LIMIT_S = 60.0
 
 
-def one_round(mode: str, cycles: int, plan: Plan) -> float:
-    """ms per lockstep cycle with the recorder in ``mode``, the nodes placed by ``plan``."""
+def one_round(mode: str, cycles: int, plan: Plan, prefix: str = "") -> float:
+    """ms per lockstep cycle with the recorder in ``mode``, the nodes placed by ``plan``
+    (``prefix`` "null-": the null nodes)."""
     work = Path(tempfile.mkdtemp(prefix="emb-hil-recorder-"))
     mesh, go = work / "mesh", work / "go"
     procs: list[subprocess.Popen] = []
@@ -50,7 +54,7 @@ def one_round(mode: str, cycles: int, plan: Plan) -> float:
     spin = lockstep_spin(plan)
     try:
         for role in roles:
-            cmd = [sys.executable, "-m", "hil.nodes.main", role, "--mode", "lockstep",
+            cmd = [sys.executable, "-m", "hil.nodes.main", prefix + role, "--mode", "lockstep",
                    "--scenario", "sine", "--duration", repr(cycles * 1e-3), "--bus", "emb-mesh",
                    "--channel", str(mesh), "--ready-file", str(work / f"{role}.ready"),
                    "--go-file", str(go), "--cpus", cpus_argv(plan[role]),
@@ -107,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--placement", choices=("split", "pair"), default="split",
                         help="how the nodes are placed and wait (hil.placement; default split)")
+    parser.add_argument("--nodes", choices=("real", "null"), default="real",
+                        help="the real nodes (default) or the null ones (hil.nodes.null)")
     args = parser.parse_args(argv)
     if not 100 <= args.cycles <= 100_000 or not 1 <= args.rounds <= 10:
         print("bench_recorder_share: error: --cycles must be in [100, 100000], --rounds in "
@@ -120,12 +126,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for _ in range(args.rounds):
             for mode in results:
-                results[mode].append(one_round(mode, args.cycles, plan))
+                results[mode].append(one_round(mode, args.cycles, plan,
+                                               "null-" if args.nodes == "null" else ""))
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f"bench_recorder_share: failed: {err}", file=sys.stderr)
         return 1
     placed = ", ".join(f"{role} {cpus_argv(cpus)}" for role, cpus in plan.items())
-    print(f"placement {args.placement} ({placed}; busy-polling: "
+    print(f"{args.nodes} nodes, placement {args.placement} ({placed}; busy-polling: "
           f"{', '.join(lockstep_spin(plan)) or 'nobody'})")
     for mode, ms in results.items():
         print(f"recorder {mode:<5}: " + ", ".join(f"{m:.4f}" for m in ms) + " ms per cycle")

@@ -12,10 +12,11 @@ the benchmark:
    (a run has four: three nodes and the monitor);
 2. **lockstep**: `emb-hil run`'s three node processes plus this process as the
    logger/monitor, ``--duration`` simulated seconds; reported as simulated s per wall
-   s and wall time per cycle; ratio = lockstep cycle / the bare round trip placed as
-   the loop is (goal <= 1.25); also the bound the nodes' own work sets, (round trip +
-   work) / round trip, with the work measured in one process without a bus; the goal
-   is judged on the default bus;
+   s and wall time per cycle; ratio = lockstep cycle / the bare round trip placed and
+   waiting as the loop's corner and ECU (goal <= 1.25); also the bound the nodes' own
+   work sets, (round trip + work) / round trip, with the work measured in one process
+   without a bus, and the loop's floor, the same loop of null nodes (the same frames,
+   no work; hil.benchmarks._loop_floor); the goal is judged on the default bus;
 3. **realtime** (default bus): first the control, a 1 kHz task with no bus whose work
    is a fixed pure-Python computation of about the ECU's CPU per tick (``--control-work``;
    hil.benchmarks._timer_baseline: what the machine does to a 1 ms task), then
@@ -40,6 +41,7 @@ import time
 from pathlib import Path
 
 from firmware_model.errors import InputError
+from hil.benchmarks._loop_floor import loop_floor
 from hil.benchmarks._stall_witness import (
     DEFAULT_PERIOD_S,
     DEFAULT_THRESHOLD_S,
@@ -240,6 +242,9 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
         if result.error:
             raise RuntimeError(f"lockstep run on {interface} failed: {result.error}")
         summary = build_summary(result, cfg, reference=False)
+        print(f"bench hil [{interface}]: the loop's floor (null nodes) ...", file=sys.stderr,
+              flush=True)
+        floor = loop_floor(spec, sup, workdir, options, plan)
         after = bare_round_trip(spec, sup, workdir, args.pings)
         alike_after = bare_round_trip(spec, sup, workdir, args.pings, **alike) if plan else None
         one_cpu = bare_round_trip(spec, sup, workdir, args.pings, cpus=plan.get("plant")) \
@@ -274,6 +279,9 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
             "goal_ratio": GOAL_RATIO,
             "goal_met": cycle_ms / rtt["median_ms"] <= GOAL_RATIO,
             "voltage_frames_sha256": summary["voltage_frames_sha256"],
+            # null nodes: the same frames, placement and waiting, no work (_loop_floor)
+            "floor": {**floor, "over_round_trip": floor["cycle_ms"] / rtt["median_ms"],
+                      "cycle_over_floor": cycle_ms / floor["cycle_ms"]},
         },
     }
 
@@ -398,6 +406,10 @@ def _bus_lines(label: str, fig: dict, c: dict[str, float]) -> list[str]:
         f"round trip (goal <= {GOAL_RATIO}: {'met' if ls['goal_met'] else 'missed'}); "
         f"{ls['cycle_over_free_round_trip']:.2f} x the kernel-placed one, "
         f"{ls['cycle_over_round_trip_4_clients']:.2f} x the 4-client one",
+        f"[{label}] the loop's floor: null nodes (hil.nodes.null: the same frames, placement "
+        f"and waiting, no work) {ls['floor']['cycle_ms']:.3f} ms per cycle = "
+        f"{ls['floor']['over_round_trip']:.2f} x the round trip; the real loop costs "
+        f"{ls['floor']['cycle_over_floor']:.2f} x its floor",
         f"[{label}] of a cycle: the nodes' own work, summed, {c['total']:.3f} ms (ECU {c['ecu']:.3f}, "
         f"corner {c['plant']:.3f}, VCU {c['vcu']:.3f}; in one process, no bus), the bus and "
         f"the scheduler the other {ls['cycle_ms'] - c['total']:.3f} ms; a cycle is a round "

@@ -255,9 +255,21 @@ def make_echo(_options: NodeOptions):  # noqa: ANN201 - see hil.nodes.echo
     return EchoNode()
 
 
+def _make_null(role: str) -> Callable[[NodeOptions], object]:
+    def make(options: NodeOptions) -> object:  # see hil.nodes.null
+        from hil.nodes import null
+
+        cls = {"plant": null.NullCorner, "ecu": null.NullEcu, "vcu": null.NullVcu}[role]
+        return cls(options.cycles)
+
+    return make
+
+
 NODE_FACTORIES: dict[str, Callable[[NodeOptions], object]] = {
     "plant": make_plant,
     "ecu": make_ecu,
     "vcu": make_vcu,
     "echo": make_echo,  # bus round-trip baseline (benchmark)
+    # the loop's frames with no work (benchmark: the harness's floor)
+    **{f"null-{role}": _make_null(role) for role in ("plant", "ecu", "vcu")},
 }

@@ -37,6 +37,10 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     else:
         assert rtt["median_ms"] == rtt["free_median_ms"]
     assert lock["cycle_over_free_round_trip"] == lock["cycle_ms"] / rtt["free_median_ms"]
+    floor = lock["floor"]  # null nodes, the same cycles
+    assert floor["cycles"] == lock["cycles"] and floor["cycle_ms"] > 0
+    assert floor["over_round_trip"] == floor["cycle_ms"] / rtt["median_ms"]
+    assert "the loop's floor: null nodes" in proc.stdout
     assert fig["buses"]["remote"]["lockstep"]["placement"] == {}  # relayed: not paired
     assert "realtime" not in fig
     assert fig["buses"]["emb-mesh"]["lockstep"] == lock  # the goal: judged on the default bus
