@@ -11,9 +11,10 @@ same end for every way) with this process on the recorder's CPUs as the recorder
 of three ways, ``--rounds`` times each, interleaved:
 
 * ``block``: receives with a timeout (woken by every frame), as `emb-hil run` does
-  with ``--placement pair`` or ``none``;
+  with ``--placement none``;
 * ``nap``: polls, and sleeps hil.placement.RECORDER_NAP_S (2 ms) whenever nothing is
-  waiting (never woken by a frame), as `emb-hil run` does with ``split``;
+  waiting (never woken by a frame), as `emb-hil run` does in a placed run (``split``,
+  ``pair``);
 * ``none``: not on the bus at all.
 
 With ``--nodes null`` the nodes are the null nodes (hil.nodes.null: the same frames,

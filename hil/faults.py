@@ -21,7 +21,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import can
@@ -313,9 +313,12 @@ class FaultInjectingBus(can.BusABC):
     """A python-can bus that applies a fault plan to the frames of the bus it wraps.
 
     ``FaultInjectingBus(inner, plan_or_spec, seed=None, salt=0, reprotect=None,
-    clock=time.monotonic)``; ``plan_or_spec`` is a :class:`FaultPlan` or a SPEC string
-    (``seed`` overrides the plan's). Shutting the wrapper down shuts the inner bus down;
-    delayed frames still pending then are discarded and counted in ``pending_dropped``.
+    clock=time.monotonic, rx_exempt=())``; ``plan_or_spec`` is a :class:`FaultPlan` or a
+    SPEC string (``seed`` overrides the plan's); received frames with an identifier in
+    ``rx_exempt`` pass untouched (a node that takes them only as the clock of a lockstep
+    run is not one of their receivers). Shutting the wrapper down shuts the inner bus
+    down; delayed frames still pending then are discarded and counted in
+    ``pending_dropped``.
     """
 
     def __init__(
@@ -327,8 +330,10 @@ class FaultInjectingBus(can.BusABC):
         salt: int = 0,
         reprotect: Reprotect | None = None,
         clock: Callable[[], float] = time.monotonic,
+        rx_exempt: Iterable[int] = (),
         **kwargs: object,
     ) -> None:
+        self.rx_exempt = frozenset(rx_exempt)
         if isinstance(plan, str):
             plan = parse_fault_spec(plan)
         if seed is not None:
@@ -388,6 +393,9 @@ class FaultInjectingBus(can.BusABC):
                     until = max(0.0, pending[0][0] - now_s)
                     wait = until if wait is None else min(wait, until)
             msg = self.inner.recv(wait)
+            if msg is not None and msg.arbitration_id in self.rx_exempt:
+                heapq.heappush(self._rx_pending, (self._clock(), next(self._seq), msg))
+                continue
             if msg is not None:
                 for due_s, out in self.rx_engine.process(msg, self._clock()):
                     heapq.heappush(self._rx_pending, (due_s, next(self._seq), out))

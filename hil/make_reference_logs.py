@@ -71,10 +71,10 @@ def frame_digest(log: CanLog) -> str:
     """SHA-256 over every frame as ``id (4 bytes LE) | length | payload``, grouped by
     identifier (ascending), in log order within one identifier.
 
-    Grouping makes it independent of how the frames of different senders that answer
-    the same frame interleave on the bus (in lockstep the VCU's request and the
-    corner's sensor frames of one cycle race each other); within one identifier the
-    order is the sender's.
+    Grouping makes it independent of how the frames of different senders interleave
+    on the bus where nothing orders them (in lockstep the ECU's ECU_Status of cycle k
+    and the corner's sensor frames of cycle k + 1 both follow ECU_VoltageCmd of cycle
+    k); within one identifier the order is the sender's.
     """
     h = hashlib.sha256()
     for f in sorted(log.frames, key=lambda f: (f.arbitration_id, f.index)):

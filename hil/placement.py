@@ -10,9 +10,10 @@ CPUs (a ping-pong script). A waiter that busy-polls is never woken at all. So:
 
 * ``split`` (the default): in lockstep the corner and the ECU get a CPU each (the first
   two this process may use) and **busy-poll** for their answer (:data:`LOCKSTEP_SPIN_S`,
-  then they block), so no frame between them wakes anybody; the VCU runs beside the
-  ECU it sends to and the recorder (the ``emb-hil run`` process: monitor and log
-  writer) beside the corner, or both on the other CPUs where there are more than two;
+  then they block; not at a SCHED_FIFO priority), so no frame between them wakes
+  anybody; the VCU runs beside the ECU it sends to and the recorder (the ``emb-hil run``
+  process: monitor and log writer) beside the corner, or both on the other CPUs where
+  there are more than two;
 * ``pair``: in lockstep the corner and the ECU share the first CPU (they never need to
   run at the same time) and block; the VCU and the recorder use the others;
 * ``none``: the kernel places every process; everyone blocks.
@@ -21,8 +22,8 @@ In a placed run the recorder **naps** (:data:`RECORDER_NAP_S`) when nothing wait
 instead of blocking, so no frame wakes it: woken by every frame it preempted a
 busy-polling node, and on a CPU of its own each frame sent to it woke that CPU
 (`python bench/bench_recorder_share.py`, ms per cycle blocking / napping / no recorder:
-split 0.192 / 0.117-0.125 / 0.093-0.104, pair 0.199-0.204 / 0.161-0.185 /
-0.163-0.173). Its log keeps every frame in order; the receive timestamps of a lockstep
+split 0.192 in all three rounds / 0.117-0.125 / 0.093-0.104, pair 0.199-0.204 /
+0.161-0.185 / 0.163-0.173; for pair one 3-round sample, README). Its log keeps every frame in order; the receive timestamps of a lockstep
 log (the wall clock of a run faster than real time, no meaning for the simulation) come
 in batches of up to one nap.
 
@@ -83,16 +84,19 @@ PING_PONG = ("plant", "ecu")
 
 def busy_polling(plan: Plan) -> bool:
     """True when the plan gives the corner and the ECU CPUs of their own (``split``):
-    then they busy-poll for each other's frames and the recorder naps. Sharing a CPU, a
-    busy-polling node would only keep its partner from running."""
+    then they busy-poll for each other's frames (:func:`lockstep_spin`). Sharing a CPU,
+    a busy-polling node would only keep its partner from running."""
     corner, ecu = (plan.get(role, frozenset()) for role in PING_PONG)
     return bool(corner) and bool(ecu) and not corner & ecu
 
 
-def lockstep_spin(plan: Plan) -> dict[str, float]:
+def lockstep_spin(plan: Plan, rt_priority: int = 0) -> dict[str, float]:
     """Role -> how long it busy-polls for its next frame in lockstep (s); roles not
-    named block at once."""
-    return dict.fromkeys(PING_PONG, LOCKSTEP_SPIN_S) if busy_polling(plan) else {}
+    named block at once. Nobody busy-polls at a SCHED_FIFO ``rt_priority`` > 0: a
+    real-time task that busy-polls keeps the normal-priority VCU and recorder, which
+    share its CPU, from running at all."""
+    return dict.fromkeys(PING_PONG, LOCKSTEP_SPIN_S) if busy_polling(plan) and rt_priority <= 0 \
+        else {}
 
 
 def recorder_nap(plan: Plan) -> float:
@@ -107,9 +111,12 @@ def add_placement_argument(parser: argparse.ArgumentParser, more_help: str = "")
     """The ``--placement`` flag of `emb-hil run` and `emb-hil bench hil`."""
     parser.add_argument("--placement", choices=sorted(PLACEMENTS), default=DEFAULT_PLACEMENT,
                         help="CPUs of the processes in lockstep: 'split' (default) gives the "
-                        "corner and the ECU a CPU each, busy-polling for each other's frames; "
-                        "'pair' puts them on one CPU, the VCU and the recording process on the "
-                        f"others (hil/placement.py); 'none' leaves it to the kernel{more_help}")
+                        "corner and the ECU a CPU each, busy-polling for each other's frames, "
+                        "the VCU beside the ECU, the recording process beside the corner; "
+                        "'pair' puts the corner and the ECU on one CPU, the VCU and the "
+                        "recording process on the others; in both the recording process naps "
+                        "instead of blocking on the bus (hil/placement.py); 'none' leaves it "
+                        f"to the kernel{more_help}")
 
 
 def available_cpus() -> list[int]:

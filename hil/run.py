@@ -46,6 +46,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import can
+
 from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
 from hil.leftovers import pid_alive, sweep
 from hil.managed_bus import ManagedBus, start_managed_bus
@@ -99,6 +101,7 @@ class RunResult:
     phases_s: dict[str, float] | None = None  # start (server, nodes ready), stop
     # role -> CPUs (hil.placement): the nodes' as planned, this process's as applied
     placement: dict[str, str] | None = None
+    recorder_nap_s: float = 0.0  # > 0: this process napped instead of blocking (recorder_recv)
 
 
 START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal
@@ -106,6 +109,17 @@ SERVER_PRIORITY_BOOST = 10  # SCHED_FIFO: the relay server runs above the nodes
 QUIET_S = 0.1  # after the last voltage frame: the bus counts as done after this silence
 DRAIN_MAX_S = 2.0
 SCHEDULE_GRACE_S = 0.5  # realtime with faults: wait this long past the last release
+
+
+def recorder_recv(bus, nap_s: float,  # noqa: ANN001 - can.BusABC
+                  sleep: Callable[[float], None] = time.sleep) -> can.Message | None:
+    """The recorder's next frame, or None. ``nap_s`` > 0: one poll, and when nothing
+    waits a sleep of ``nap_s`` (no frame ever wakes it; hil.placement.recorder_nap);
+    0: blocks on the bus for up to 50 ms."""
+    msg = bus.recv(0.0 if nap_s else 0.05)
+    if msg is None and nap_s:
+        sleep(nap_s)
+    return msg
 
 
 class RunFailed(RuntimeError):
@@ -132,8 +146,9 @@ def _listen(
     nap_s: float = 0.0,
 ) -> None:
     """Record frames until the scenario's last voltage frame; raise RunFailed on trouble.
-    ``nap_s`` > 0: instead of blocking on the bus, sleep that long whenever nothing waits
-    (never woken by a frame: hil.placement.recorder_nap)."""
+    ``nap_s``: see :func:`recorder_recv`. The loop's wall time ends when this process
+    sees the last voltage frame: napping, up to one nap late (2 ms, 0.3 % of a 5 s
+    lockstep run at 7 simulated s per wall s)."""
     total = cfg.options.cycles
     t0 = time.perf_counter()
     last_progress = next_check = t0
@@ -153,11 +168,9 @@ def _listen(
                 and time.perf_counter() - last_change > QUIET_S):
             break
         try:
-            msg = mon_bus.recv(0.0 if nap_s else 0.05)
+            msg = recorder_recv(mon_bus, nap_s)
         except BUS_GONE_ERRORS as err:
             raise RunFailed(f"bus lost: {err!r}") from err
-        if msg is None and nap_s:
-            time.sleep(nap_s)
         now = time.perf_counter()
         if msg is not None:
             log.write(msg)
@@ -220,6 +233,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
     node_stats: dict[str, dict] = {}
     plan: Plan = {}
     placement: dict[str, str] = {}
+    nap_s = 0.0
     error: str | None = None
     code = 0
     loop_wall_s = 0.0
@@ -253,14 +267,16 @@ def run_hil(cfg: RunConfig) -> RunResult:
                 plan = plan_for(cfg.placement, cfg.mode, relayed=spec.relayed)
                 placement = {role: cpus_argv(cpus) for role, cpus in plan.items()}
                 nodes = ProcessNodes(supervisor, spec, cfg.mode, cfg.options, workdir,
-                                     placement=plan, spin_s=lockstep_spin(plan))
+                                     placement=plan,
+                                     spin_s=lockstep_spin(plan, cfg.options.rt_priority))
             mon_bus = open_bus(spec)  # the analyser's view: the wire, never wrapped
             nodes.start()
             if isinstance(nodes, ThreadNodes):
                 # --fault: the in-process nodes wrap their buses as the node processes
                 # do (hil.nodes.main.run_node); their threads wait for go() until here
                 for role, runner in nodes.runners.items():
-                    runner.bus = wrap_node_bus(runner.bus, cfg.options, role)
+                    runner.bus = wrap_node_bus(runner.bus, cfg.options, role,
+                                               getattr(runner.node, "clock_ids", ()))
             nodes.wait_ready()
 
             def alive_check() -> str | None:
@@ -279,7 +295,8 @@ def run_hil(cfg: RunConfig) -> RunResult:
             if MONITOR in placement:
                 placement[MONITOR] = applied  # what pinning gave ("any (...)" if refused)
             nodes.go(t0)
-            _listen(cfg, mon_bus, monitor, log, nodes, alive_check, recorder_nap(plan))
+            nap_s = recorder_nap(plan)
+            _listen(cfg, mon_bus, monitor, log, nodes, alive_check, nap_s)
             loop_wall_s = monitor.last_voltage_wall_s - t0
         except RuntimeError as err:  # RunFailed, NodeFailed, a server that did not start
             error, code = str(err), 1
@@ -304,4 +321,5 @@ def run_hil(cfg: RunConfig) -> RunResult:
         loop_wall_s=loop_wall_s,
         phases_s=phases,
         placement=placement,
+        recorder_nap_s=nap_s,
     )

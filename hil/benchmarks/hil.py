@@ -7,9 +7,11 @@ the benchmark:
 1. **bare round trip** (baseline): an echo node process answers PING frames; this
    process sends the next PING after each PONG (``--pings`` round trips, after a
    warm-up), measured before and after the loop: placed by the kernel, and, where the
-   loop is placed (``--placement pair``, hil.placement), with both ends on the CPU of
-   the loop's corner and ECU; also once with two more clients that receive every frame
-   (a run has four: three nodes and the monitor);
+   loop is placed (hil.placement), with its ends placed and waiting as the loop's
+   corner and ECU (``split``: this thread on the corner's CPU, the echo on the ECU's,
+   both busy-polling; ``pair``: both on the corner's CPU, blocking), plus once, for
+   ``split``, both ends on the corner's CPU, blocking; also once with two more clients
+   that receive every frame (a run has four: three nodes and the monitor);
 2. **lockstep**: `emb-hil run`'s three node processes plus this process as the
    logger/monitor, ``--duration`` simulated seconds; reported as simulated s per wall
    s and wall time per cycle; ratio = lockstep cycle / the bare round trip placed and
@@ -122,8 +124,8 @@ def _rtt_stats(rtts: list[float]) -> dict[str, float]:
     }
 
 
-def _median_of(before: dict, after: dict) -> float:
-    """The round-trip median of a pair of measurements (before and after the loop), ms."""
+def _mean_median(before: dict, after: dict) -> float:
+    """The mean of the round-trip medians before and after the loop (ms)."""
     return statistics.fmean([before["median_ms"], after["median_ms"]])
 
 
@@ -170,12 +172,13 @@ def bare_round_trip(spec: BusSpec, supervisor: Supervisor, workdir: Path, pings:
         for b in extra:
             close_bus(b)
         close_bus(bus)
-        echo.stop()
+        echo_stats = echo.stop().get("echo", {})
     if len(rtts) < pings:
         raise RuntimeError(f"bare round trip: only {len(rtts)} of {pings} PONGs came back")
     return {**_rtt_stats(rtts), "clients": 2 + listeners,
             "cpus": cpus_argv(cpus) if cpus else "any",
-            "echo_cpus": cpus_argv(echo_cpus) if echo_cpus else "any", "spin_s": spin_s}
+            "echo_cpus": echo_stats.get("cpus"), "spin_s": spin_s,
+            "echo_spin_s": echo_stats.get("lockstep_spin_s")}  # the echo's own stats
 
 
 def node_compute_ms(scenario: str, cycles: int = 2000) -> dict[str, float]:
@@ -254,11 +257,11 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
         manager.stop()
     cycles = summary["cycles_completed"]
     cycle_ms = result.loop_wall_s / cycles * 1e3
-    free_ms = _median_of(before, after)
+    free_ms = _mean_median(before, after)
     rtt = {"before": before, "after": after, "free_median_ms": free_ms, "with_2_listeners": loaded}
     if alike_before and alike_after:
         rtt["placed_alike"] = {"before": alike_before, "after": alike_after,
-                               "median_ms": _median_of(alike_before, alike_after)}
+                               "median_ms": _mean_median(alike_before, alike_after)}
     if one_cpu:
         rtt["one_cpu_blocking"] = one_cpu
     # like for like: the baseline's ends are placed and wait as the loop's corner and ECU
@@ -272,7 +275,8 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
             "cycle_ms": cycle_ms,
             "placement": result.placement or {},
             # how long each node busy-polled for its frames (its own stats)
-            "spin_s": {r: result.node_stats.get(r, {}).get("spin_s") for r in ("plant", "ecu", "vcu")},
+            "spin_s": {r: result.node_stats.get(r, {}).get("lockstep_spin_s")
+                       for r in ("plant", "ecu", "vcu")},
             "cycle_over_round_trip": cycle_ms / rtt["median_ms"],
             "cycle_over_free_round_trip": cycle_ms / free_ms,
             "cycle_over_round_trip_4_clients": cycle_ms / loaded["median_ms"],

@@ -35,7 +35,7 @@ from hil.clock import RealtimeClock, RunQueueWait, without_gc_pauses
 from hil.cycle_diagnosis import CycleDiagnosis
 
 MODES = ("lockstep", "realtime")
-T = TypeVar("T")
+_Received = TypeVar("_Received")
 
 
 class BusLost(RuntimeError):
@@ -61,8 +61,8 @@ class FrameNode(Protocol):
     def stats(self) -> dict: ...
 
 
-def poll_then_block(recv: Callable[[float], T | None], spin_s: float, timeout_s: float,
-                    now: Callable[[], float] = time.perf_counter) -> T | None:
+def poll_then_block(recv: Callable[[float], _Received | None], spin_s: float, timeout_s: float,
+                    now: Callable[[], float] = time.perf_counter) -> _Received | None:
     """``recv(0)`` again and again for up to ``spin_s`` (busy-polling: no wake-up is
     needed when the frame comes), then, if nothing came, ``recv(timeout_s)`` once."""
     if spin_s > 0:

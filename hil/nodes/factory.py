@@ -17,7 +17,7 @@ delivery, so :func:`check_fault_mode` rejects loss-type faults there (see its do
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -169,11 +169,14 @@ def check_fault_mode(options: NodeOptions, mode: str) -> None:
                 "another id=")
 
 
-def wrap_node_bus(bus, options: NodeOptions, role: str):  # noqa: ANN001, ANN201 - can.BusABC
+def wrap_node_bus(bus, options: NodeOptions, role: str,  # noqa: ANN001, ANN201 - can.BusABC
+                  clock_ids: Iterable[int] = ()):
     """``bus`` itself without faults, else a FaultInjectingBus with the role's salt.
 
     The wrapper's clock is ``time.perf_counter`` (the runs' common clock), so fault
-    event times compare with the run's t0.
+    event times compare with the run's t0. ``clock_ids``: frames the node receives only
+    as the clock of a lockstep run (its ``clock_ids``); no receive fault touches them,
+    as they have no receiver there in the DBC.
     """
     plan = options.fault_plan
     if plan is None:
@@ -182,7 +185,8 @@ def wrap_node_bus(bus, options: NodeOptions, role: str):  # noqa: ANN001, ANN201
 
     from hil.faults import FaultInjectingBus
 
-    return FaultInjectingBus(bus, plan, salt=ROLE_SALT.get(role, 0), clock=time.perf_counter)
+    return FaultInjectingBus(bus, plan, salt=ROLE_SALT.get(role, 0), clock=time.perf_counter,
+                             rx_exempt=clock_ids)
 
 
 def _frame_period_cycles(arbitration_id: int) -> int:

@@ -88,10 +88,13 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
     if not 0.0 <= args.lockstep_spin <= MAX_LOCKSTEP_SPIN_S:
         raise InputError(f"--lockstep-spin {args.lockstep_spin}: must be in "
                          f"[0, {MAX_LOCKSTEP_SPIN_S}] s")
+    if args.lockstep_spin and args.mode != "lockstep":
+        raise InputError("--lockstep-spin applies to --mode lockstep only (realtime: --spin)")
     cpus = parse_cpus(args.cpus) if args.cpus is not None else frozenset()
     node = NODE_FACTORIES[role](options)
     spec = spec_from_args(args)
-    bus = wrap_node_bus(open_bus(spec, can_filters=id_filters(node.rx_ids)), options, role)
+    bus = wrap_node_bus(open_bus(spec, can_filters=id_filters(node.rx_ids)), options, role,
+                        getattr(node, "clock_ids", ()))
     runner = NodeRunner(
         node,
         bus,
@@ -121,7 +124,7 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
         if args.stats is not None:
             tmp = args.stats.with_suffix(".tmp")
             stats = {**runner.stats(), "scheduler": scheduler, "cpus": placed,
-                     "spin_s": runner.spin_s}
+                     "lockstep_spin_s": args.lockstep_spin}
             tmp.write_text(json.dumps(stats, indent=1))
             tmp.replace(args.stats)
         close_bus(bus)

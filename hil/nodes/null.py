@@ -94,6 +94,7 @@ class NullVcu(_NullNode):
 
     name = "null-vcu"
     rx_ids = (ID_MOTOR, ID_STATUS)
+    clock_ids = (ID_MOTOR,)
 
     def __init__(self, cycles: int) -> None:
         super().__init__(cycles)

@@ -53,6 +53,7 @@ class VcuNode:
 
     name = "vcu"
     rx_ids = (ID_MOTOR, ID_STATUS)
+    clock_ids = (ID_MOTOR,)  # received only as the lockstep clock (no fault touches it)
 
     def __init__(self, scenario: Scenario, cycles: int, period_s: float = 1e-3) -> None:
         self.scenario = scenario

@@ -1,13 +1,20 @@
-"""How a lockstep node waits for its next frame: busy-polling, then blocking
-(hil.nodes.base.poll_then_block; the node's --lockstep-spin flag)."""
+"""How the processes of a lockstep run wait: a node busy-polls, then blocks
+(hil.nodes.base.poll_then_block, NodeRunner, the node's --lockstep-spin flag); the
+recorder naps (hil.run.recorder_recv)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
-from hil.nodes.base import poll_then_block
+import can
+from can.interfaces.virtual import VirtualBus
+
+from hil.nodes.base import NodeRunner, poll_then_block
+from hil.nodes.echo import EchoNode, measure_round_trips
+from hil.run import recorder_recv
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -62,3 +69,66 @@ def test_a_node_given_a_spin_out_of_range_exits_2_with_one_line(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--lockstep-spin 0.5: must be in [0, 0.01] s" in lines[0], lines
+
+
+class RecordingBus(VirtualBus):
+    """python-can's virtual bus, recording the timeout of every recv call."""
+
+    def __init__(self, channel: str) -> None:
+        super().__init__(channel=channel, receive_own_messages=False)
+        self.timeouts: list[float | None] = []
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        self.timeouts.append(timeout)
+        return super().recv(timeout)
+
+
+def _echo_through_runner(spin_s: float, name: str) -> tuple[RecordingBus, list[float]]:
+    """An echo node's NodeRunner answering 20 pings with ``spin_s``."""
+    node_bus = RecordingBus(f"wait-{name}")
+    pinger = VirtualBus(channel=f"wait-{name}", receive_own_messages=False)
+    runner = NodeRunner(EchoNode(), node_bus, max_wall_s=10.0, spin_s=spin_s)
+    thread = threading.Thread(target=runner.run, args=("lockstep",))
+    thread.start()
+    try:
+        rtts = measure_round_trips(pinger, 20)
+    finally:
+        runner.stop.set()
+        thread.join(5)
+        node_bus.shutdown()
+        pinger.shutdown()
+    return node_bus, rtts
+
+
+def test_a_lockstep_runner_with_a_spin_polls_before_it_blocks():
+    bus, rtts = _echo_through_runner(3e-4, "spin")
+    assert len(rtts) == 20
+    assert bus.timeouts.count(0.0) >= 20  # at least one poll per frame
+    assert max(t for t in bus.timeouts if t is not None) > 0  # and it blocks in between
+
+
+def test_a_lockstep_runner_without_a_spin_never_polls():
+    bus, rtts = _echo_through_runner(0.0, "block")
+    assert len(rtts) == 20 and 0.0 not in bus.timeouts
+
+
+def test_the_recorder_naps_when_nothing_waits_and_blocks_without_a_nap():
+    bus = RecordingBus("wait-recorder")
+    naps: list[float] = []
+    try:
+        assert recorder_recv(bus, 2e-3, naps.append) is None
+        assert bus.timeouts == [0.0] and naps == [2e-3]
+        assert recorder_recv(bus, 0.0, naps.append) is None
+        assert bus.timeouts[-1] == 0.05 and naps == [2e-3]  # blocked, no nap
+    finally:
+        bus.shutdown()
+
+
+def test_lockstep_spin_with_realtime_mode_exits_2_with_one_line(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "node", "ecu", "--mode", "realtime", "--channel",
+         str(tmp_path / "m"), "--lockstep-spin", "0.001"], cwd=REPO, capture_output=True,
+        text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--lockstep-spin applies to --mode lockstep only" in lines[0]

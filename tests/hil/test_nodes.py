@@ -150,3 +150,18 @@ def test_ecu_stats_keep_the_last_cycle_with_a_valid_frame_per_channel():
     assert last == {"CORNER_ClampForce": 0, "CORNER_MotorState": 0, "VCU_BrakeRequest": 0}
     ecu.tick([corner.on_frame(CanFrame(ID_VOLTAGE, bytes(4)))[0]])  # cycle 3: a force frame
     assert ecu.stats()["last_valid_cycle"]["CORNER_ClampForce"] == 3
+
+
+def test_the_nodes_agree_with_the_dbc_on_which_cycles_carry_the_10_ms_frames():
+    """The VCU's clock (MotorState), the ECU's inputs and the corner's sending all
+    count 10 ms frames in ECU cycles; a disagreement would put requests in wrong cycles."""
+    from hil.nodes import ecu, null, vcu
+    from hil.nodes.factory import PERIOD_S
+    from plant.corner_com import CornerComConfig
+
+    contract = load_contract()
+    every = {name: round(contract.frame(name).cycle_time_ms * 1e-3 / PERIOD_S)
+             for name in ("CORNER_MotorState", "VCU_BrakeRequest", "ECU_Status")}
+    assert set(every.values()) == {10}
+    assert vcu.REQUEST_EVERY == ecu.INPUT_EVERY == null.EVERY == 10
+    assert CornerComConfig().motor_state_period_cycles == 10

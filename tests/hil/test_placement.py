@@ -51,6 +51,12 @@ def test_nodes_that_share_a_cpu_or_are_not_placed_never_busy_poll():
         assert not busy_polling(plan) and lockstep_spin(plan) == {}
 
 
+def test_real_time_priority_nodes_never_busy_poll():
+    """A SCHED_FIFO node that busy-polls would starve the VCU and recorder beside it."""
+    split = plan_for("split", "lockstep", [0, 1])
+    assert lockstep_spin(split, rt_priority=50) == {} and lockstep_spin(split, 0) != {}
+
+
 def test_the_recorder_naps_in_placed_runs_only():
     assert recorder_nap(plan_for("pair", "lockstep", [0, 1])) == RECORDER_NAP_S
     assert recorder_nap(plan_for("none", "lockstep", [0, 1])) == 0.0
@@ -110,9 +116,12 @@ def _lockstep(placement: str):
     return result, build_summary(result, cfg, reference=False)
 
 
+@pytest.mark.skipif(len(available_cpus()) < 2, reason="placement needs two CPUs: both "
+                    "policies place nothing on one")
 @pytest.mark.parametrize("policy", ["split", "pair"])
 def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_frames(policy):
     plan = plan_for(policy, "lockstep")
+    assert plan
     before = os.sched_getaffinity(0)
     placed, placed_summary = _lockstep(policy)
     free, free_summary = _lockstep("none")
@@ -123,9 +132,10 @@ def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_fr
     for role in ("plant", "ecu", "vcu"):
         assert placed.node_stats[role]["cpus"] == want.get(role, "any")
         assert free.node_stats[role]["cpus"] == "any"
-        assert placed.node_stats[role]["spin_s"] == spin.get(role, 0.0)
-        assert free.node_stats[role]["spin_s"] == 0.0
+        assert placed.node_stats[role]["lockstep_spin_s"] == spin.get(role, 0.0)
+        assert free.node_stats[role]["lockstep_spin_s"] == 0.0
     assert free.placement == {}
+    assert placed.recorder_nap_s == recorder_nap(plan) > 0 and free.recorder_nap_s == 0.0
     assert placed.monitor.voltage_frames == free.monitor.voltage_frames
     assert placed_summary["voltage_frames_sha256"] == free_summary["voltage_frames_sha256"]
     assert os.sched_getaffinity(0) == before  # the recorder's pinning ended with its run

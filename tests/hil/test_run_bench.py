@@ -30,10 +30,15 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     if lock["placement"]:
         alike = rtt["placed_alike"]
         assert rtt["median_ms"] == alike["median_ms"]
-        for run in (alike["before"], alike["after"]):
+        for run in (alike["before"], alike["after"]):  # the echo's figures: its own stats
             assert run["cpus"] == lock["placement"]["plant"]
             assert run["echo_cpus"] == lock["placement"]["ecu"]
-            assert run["spin_s"] == lock["spin_s"]["plant"] == lock["spin_s"]["ecu"]
+            assert run["spin_s"] == run["echo_spin_s"] == lock["spin_s"]["plant"] \
+                == lock["spin_s"]["ecu"]
+        if lock["spin_s"]["plant"]:  # split: the one-CPU blocking round trip beside it
+            one = rtt["one_cpu_blocking"]
+            assert one["spin_s"] == one["echo_spin_s"] == 0.0
+            assert one["cpus"] == one["echo_cpus"] == lock["placement"]["plant"]
     else:
         assert rtt["median_ms"] == rtt["free_median_ms"]
     assert lock["cycle_over_free_round_trip"] == lock["cycle_ms"] / rtt["free_median_ms"]

@@ -118,6 +118,16 @@ def test_same_seed_gives_the_same_faults_and_frames_in_lockstep(tmp_path):
     assert c["voltage_frames_sha256"] != a["voltage_frames_sha256"]
 
 
+def test_a_receive_fault_on_motor_state_acts_at_the_ecu_not_at_the_vcus_clock(tmp_path):
+    """The VCU takes CORNER_MotorState as its lockstep clock only (the DBC's receiver
+    is the ECU): a dir=rx fault on it acts at the ECU alone."""
+    run = _virtual_lockstep(tmp_path, "m", "seed=5; flip@CORNER_MotorState:dir=rx,p=0.5")
+    nodes = {f["node"] for f in run["faults"]["injected"]}
+    assert nodes == {"ecu"} and run["faults"]["per_node"]["ecu"]["flipped"] > 0
+    assert run["faults"]["per_node"].get("vcu", {}) == {}  # nothing done at the VCU
+    assert run["frames"]["0x0C0"]["receiver_checks"]["ecu"]["e2e_errors"] > 0
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [
