@@ -293,6 +293,13 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
         "loop_wall_s": result.loop_wall_s,
         "phases_s": result.phases_s,
         "placement": result.placement or {},
+        # how the processes waited (hil.placement): the nodes' lockstep busy-polling (s,
+        # their own stats) and the recorder's nap (s, 0: it blocked on the bus)
+        "waiting": {
+            "lockstep_spin_s": {role: s.get("lockstep_spin_s")
+                                for role, s in sorted(result.node_stats.items())},
+            "recorder_nap_s": result.recorder_nap_s,
+        },
         "sim_s_per_wall_s": sim_s / result.loop_wall_s if result.loop_wall_s > 0 else None,
         "ok": result.error is None,
         "error": result.error,

@@ -136,6 +136,9 @@ def test_a_placed_lockstep_run_pins_its_nodes_as_planned_and_carries_the_same_fr
         assert free.node_stats[role]["lockstep_spin_s"] == 0.0
     assert free.placement == {}
     assert placed.recorder_nap_s == recorder_nap(plan) > 0 and free.recorder_nap_s == 0.0
+    assert placed_summary["waiting"] == {
+        "lockstep_spin_s": {role: spin.get(role, 0.0) for role in ("ecu", "plant", "vcu")},
+        "recorder_nap_s": recorder_nap(plan)}
     assert placed.monitor.voltage_frames == free.monitor.voltage_frames
     assert placed_summary["voltage_frames_sha256"] == free_summary["voltage_frames_sha256"]
     assert os.sched_getaffinity(0) == before  # the recorder's pinning ended with its run
