@@ -62,13 +62,19 @@ def test_no_spin_blocks_at_once():
     assert bus.calls == [0.02]
 
 
-def test_a_node_given_a_spin_out_of_range_exits_2_with_one_line(tmp_path):
+def _node_refuses(tmp_path: Path, *flags: str) -> str:
+    """The one line an `emb-hil node ecu` given ``flags`` exits 2 with."""
     proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "node", "ecu", "--channel", str(tmp_path / "m"),
-         "--lockstep-spin", "0.5"], cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
+        [sys.executable, "-m", "hil.cli", "node", "ecu", "--channel", str(tmp_path / "m"), *flags],
+        cwd=REPO, capture_output=True, text=True, timeout=120)
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--lockstep-spin 0.5: must be in [0, 0.01] s" in lines[0], lines
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+def test_a_node_given_a_spin_out_of_range_exits_2_with_one_line(tmp_path):
+    line = _node_refuses(tmp_path, "--lockstep-spin", "0.5")
+    assert "--lockstep-spin 0.5: must be in [0, 0.01] s" in line
 
 
 class RecordingBus(VirtualBus):
@@ -125,10 +131,5 @@ def test_the_recorder_naps_when_nothing_waits_and_blocks_without_a_nap():
 
 
 def test_lockstep_spin_with_realtime_mode_exits_2_with_one_line(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "node", "ecu", "--mode", "realtime", "--channel",
-         str(tmp_path / "m"), "--lockstep-spin", "0.001"], cwd=REPO, capture_output=True,
-        text=True, timeout=120)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--lockstep-spin applies to --mode lockstep only" in lines[0]
+    line = _node_refuses(tmp_path, "--mode", "realtime", "--lockstep-spin", "0.001")
+    assert "--lockstep-spin applies to --mode lockstep only" in line
