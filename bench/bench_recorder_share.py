@@ -38,6 +38,7 @@ import can
 
 import hil.meshbus  # noqa: F401 - registers the emb-mesh interface
 from hil.placement import MONITOR, RECORDER_NAP_S, Plan, cpus_argv, lockstep_spin, plan_for
+from hil.run import recorder_recv
 
 ID_VOLTAGE = 0x0A0
 ROUND_LIMIT_S = 60.0
@@ -76,10 +77,8 @@ def one_round(mode: str, cycles: int, plan: Plan, prefix: str = "") -> float:
         go.write_text(repr(t0))
         voltages = 0
         while mode != "none" and voltages < cycles and time.monotonic() < limit:
-            msg = bus.recv(0.05 if mode == "block" else 0.0)
+            msg = recorder_recv(bus, RECORDER_NAP_S if mode == "nap" else 0.0)
             if msg is None:
-                if mode == "nap":
-                    time.sleep(RECORDER_NAP_S)
                 continue
             voltages += msg.arbitration_id == ID_VOLTAGE
         if mode != "none" and voltages < cycles:

@@ -315,10 +315,11 @@ class FaultInjectingBus(can.BusABC):
     ``FaultInjectingBus(inner, plan_or_spec, seed=None, salt=0, reprotect=None,
     clock=time.monotonic, rx_exempt=())``; ``plan_or_spec`` is a :class:`FaultPlan` or a
     SPEC string (``seed`` overrides the plan's); received frames with an identifier in
-    ``rx_exempt`` pass untouched (a node that takes them only as the clock of a lockstep
-    run is not one of their receivers). Shutting the wrapper down shuts the inner bus
-    down; delayed frames still pending then are discarded and counted in
-    ``pending_dropped``.
+    ``rx_exempt`` pass untouched, in arrival order behind any delayed frame already due,
+    and count in no fault's frame index, window or random draws (a node that takes them
+    only as the clock of a lockstep run is not one of their receivers). Shutting the
+    wrapper down shuts the inner bus down; delayed frames still pending then are
+    discarded and counted in ``pending_dropped``.
     """
 
     def __init__(

@@ -84,8 +84,8 @@ PING_PONG = ("plant", "ecu")
 
 def busy_polling(plan: Plan) -> bool:
     """True when the plan gives the corner and the ECU CPUs of their own (``split``):
-    then they busy-poll for each other's frames (:func:`lockstep_spin`). Sharing a CPU,
-    a busy-polling node would only keep its partner from running."""
+    then they may busy-poll for each other's frames (:func:`lockstep_spin` decides).
+    Sharing a CPU, a busy-polling node would only keep its partner from running."""
     corner, ecu = (plan.get(role, frozenset()) for role in PING_PONG)
     return bool(corner) and bool(ecu) and not corner & ecu
 
@@ -95,8 +95,9 @@ def lockstep_spin(plan: Plan, rt_priority: int = 0) -> dict[str, float]:
     named block at once. Nobody busy-polls at a SCHED_FIFO ``rt_priority`` > 0: a
     real-time task that busy-polls keeps the normal-priority VCU and recorder, which
     share its CPU, from running at all."""
-    return dict.fromkeys(PING_PONG, LOCKSTEP_SPIN_S) if busy_polling(plan) and rt_priority <= 0 \
-        else {}
+    if not busy_polling(plan) or rt_priority > 0:
+        return {}
+    return dict.fromkeys(PING_PONG, LOCKSTEP_SPIN_S)
 
 
 def recorder_nap(plan: Plan) -> float:

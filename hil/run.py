@@ -147,8 +147,8 @@ def _listen(
 ) -> None:
     """Record frames until the scenario's last voltage frame; raise RunFailed on trouble.
     ``nap_s``: see :func:`recorder_recv`. The loop's wall time ends when this process
-    sees the last voltage frame: napping, up to one nap late (2 ms, 0.3 % of a 5 s
-    lockstep run at 7 simulated s per wall s)."""
+    sees the last voltage frame: napping, up to one nap
+    (hil.placement.RECORDER_NAP_S) late."""
     total = cfg.options.cycles
     t0 = time.perf_counter()
     last_progress = next_check = t0

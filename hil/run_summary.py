@@ -296,7 +296,8 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
         # how the processes waited (hil.placement): the nodes' lockstep busy-polling (s,
         # their own stats) and the recorder's nap (s, 0: it blocked on the bus)
         "waiting": {
-            "lockstep_spin_s": {role: s.get("lockstep_spin_s")
+            # threads of --bus virtual never busy-poll (hil.nodes.hosts.ThreadNodes)
+            "lockstep_spin_s": {role: s.get("lockstep_spin_s", 0.0)
                                 for role, s in sorted(result.node_stats.items())},
             "recorder_nap_s": result.recorder_nap_s,
         },

@@ -15,11 +15,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from hil.bus import BusSpec, close_bus, open_bus
+from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
 from hil.nodes.factory import NodeOptions
 from hil.nodes.hosts import ProcessNodes
 from hil.nodes.monitor import ID_VOLTAGE, BusMonitor
 from hil.placement import MONITOR, Plan, lockstep_spin, pinned, recorder_nap
+from hil.run import recorder_recv
 from hil.supervisor import Supervisor
 
 LIMIT_S = 120.0  # wall time a floor loop may take at most
@@ -29,17 +30,19 @@ CHECK_EVERY_S = 0.1
 def loop_floor(spec: BusSpec, supervisor: Supervisor, workdir: Path, options: NodeOptions,
                plan: Plan) -> dict:
     """Wall time per cycle (ms) of ``options.cycles`` lockstep cycles of null nodes,
-    from the go signal to the last ECU_VoltageCmd; raises RuntimeError when a node dies
+    from the go signal to the last ECU_VoltageCmd, and each null node's CPUs and
+    busy-polling from its own stats; raises RuntimeError when a node dies, the bus goes
     or the loop does not finish within :data:`LIMIT_S`."""
     roles = {role: f"null-{role}" for role in ("plant", "ecu", "vcu")}
     sub = Path(tempfile.mkdtemp(prefix="floor-", dir=workdir))
     nodes = ProcessNodes(
         supervisor, spec, "lockstep", options, sub, roles=tuple(roles.values()),
         placement={roles[r]: cpus for r, cpus in plan.items() if r in roles},
-        spin_s={roles[r]: s for r, s in lockstep_spin(plan).items()})
+        spin_s={roles[r]: s for r, s in lockstep_spin(plan, options.rt_priority).items()})
     monitor = BusMonitor(options.period_s)
     nap_s = recorder_nap(plan)
     bus = None
+    stats: dict[str, dict] = {}
     try:
         nodes.start()
         bus = open_bus(spec)
@@ -49,14 +52,15 @@ def loop_floor(spec: BusSpec, supervisor: Supervisor, workdir: Path, options: No
             nodes.go(t0)
             deadline, next_check = t0 + LIMIT_S, t0 + CHECK_EVERY_S
             while monitor.voltage_count < options.cycles:
-                msg = bus.recv(0.0 if nap_s else 0.05)
+                try:
+                    msg = recorder_recv(bus, nap_s)
+                except BUS_GONE_ERRORS as err:
+                    raise RuntimeError(f"loop floor: bus lost: {err!r}") from err
                 now = time.perf_counter()
                 if msg is not None:
                     monitor.on_message(msg)
                     if msg.arbitration_id == ID_VOLTAGE:
                         last = now
-                elif nap_s:
-                    time.sleep(nap_s)
                 if now >= next_check:
                     next_check = now + CHECK_EVERY_S
                     failed = nodes.failures()
@@ -67,6 +71,9 @@ def loop_floor(spec: BusSpec, supervisor: Supervisor, workdir: Path, options: No
                                            f"{options.cycles} cycles in {LIMIT_S:.0f} s")
     finally:
         close_bus(bus)
-        nodes.stop()
+        stats = nodes.stop()
     cycles = monitor.voltage_count
-    return {"cycles": cycles, "loop_wall_s": last - t0, "cycle_ms": (last - t0) / cycles * 1e3}
+    return {"cycles": cycles, "loop_wall_s": last - t0, "cycle_ms": (last - t0) / cycles * 1e3,
+            "nodes": {role: {"cpus": stats.get(name, {}).get("cpus"),
+                             "lockstep_spin_s": stats.get(name, {}).get("lockstep_spin_s")}
+                      for role, name in roles.items()}}

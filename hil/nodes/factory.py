@@ -174,9 +174,11 @@ def wrap_node_bus(bus, options: NodeOptions, role: str,  # noqa: ANN001, ANN201 
     """``bus`` itself without faults, else a FaultInjectingBus with the role's salt.
 
     The wrapper's clock is ``time.perf_counter`` (the runs' common clock), so fault
-    event times compare with the run's t0. ``clock_ids``: frames the node receives only
-    as the clock of a lockstep run (its ``clock_ids``); no receive fault touches them,
-    as they have no receiver there in the DBC.
+    event times compare with the run's t0. ``clock_ids``: frames the node receives
+    only as the clock of a lockstep run (its ``clock_ids``; the node is not their
+    receiver in the DBC). No receive fault touches them, in either mode: they pass
+    untouched, count in no fault's frame index or window and use none of its random
+    draws (hil.faults.FaultInjectingBus ``rx_exempt``).
     """
     plan = options.fault_plan
     if plan is None:

@@ -90,8 +90,14 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
                          f"[0, {MAX_LOCKSTEP_SPIN_S}] s")
     if args.lockstep_spin and args.mode != "lockstep":
         raise InputError("--lockstep-spin applies to --mode lockstep only (realtime: --spin)")
+    if args.lockstep_spin and options.rt_priority > 0:
+        raise InputError("--lockstep-spin with --rt-priority: a real-time node that busy-polls "
+                         "keeps the processes beside it from running; use one of them")
     cpus = parse_cpus(args.cpus) if args.cpus is not None else frozenset()
     node = NODE_FACTORIES[role](options)
+    if args.mode not in getattr(node, "modes", MODES):
+        raise InputError(f"node {role}: --mode {args.mode} not supported "
+                         f"({', '.join(node.modes)} only)")
     spec = spec_from_args(args)
     bus = wrap_node_bus(open_bus(spec, can_filters=id_filters(node.rx_ids)), options, role,
                         getattr(node, "clock_ids", ()))

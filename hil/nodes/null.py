@@ -24,9 +24,10 @@ _REQUEST = CanFrame(ID_REQUEST, bytes(4))
 
 
 class _NullNode:
-    """What every null node shares: ``cycles`` cycles, no stats, no realtime task."""
+    """What every null node shares: ``cycles`` cycles, lockstep only (no realtime task)."""
 
     name = "null"
+    modes = ("lockstep",)  # hil.nodes.main refuses any other --mode
     rx_ids: tuple[int, ...] = ()
     period_s = 1e-3
 
@@ -99,8 +100,10 @@ class NullVcu(_NullNode):
     def __init__(self, cycles: int) -> None:
         super().__init__(cycles)
         self.motor_frames = 0
+        self.requests_sent = 0
 
     def start(self) -> list[CanFrame]:
+        self.requests_sent += 1
         return [_REQUEST]
 
     def on_frame(self, frame: CanFrame) -> list[CanFrame]:
@@ -108,4 +111,10 @@ class NullVcu(_NullNode):
             return []
         self.motor_frames += 1
         self.k = (self.motor_frames - 1) * EVERY  # MotorState comes in cycles 0, 10, ...
-        return [_REQUEST] if 0 < self.k < self.cycles else []
+        if not 0 < self.k < self.cycles:
+            return []
+        self.requests_sent += 1
+        return [_REQUEST]
+
+    def stats(self) -> dict:
+        return {"requests_sent": self.requests_sent}

@@ -209,6 +209,28 @@ def test_rx_direction_faults_what_the_node_receives_not_what_it_sends() -> None:
     peer.shutdown()
 
 
+def test_rx_exempt_frames_pass_untouched_and_count_in_no_fault() -> None:
+    """A frame a node takes only as its lockstep clock: no receive fault touches it."""
+    channel = f"faults-test-{next(_channels)}"
+    peer = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    node = FaultInjectingBus(
+        can.Bus(interface="virtual", channel=channel, receive_own_messages=False),
+        "seed=1; flip:dir=rx,p=1", rx_exempt=(0x0C0,))
+    try:
+        sent = [frame(0x0C0, 1, 8), frame(0x180, 2, 8), frame(0x0C0, 3, 8)]
+        for msg in sent:
+            peer.send(msg)
+        got = [node.recv(0.5) for _ in sent]
+        assert [m.arbitration_id for m in got] == [0x0C0, 0x180, 0x0C0]  # arrival order
+        assert bytes(got[0].data) == bytes(sent[0].data) == bytes(got[0].data)
+        assert bytes(got[2].data) == bytes(sent[2].data)
+        assert bytes(got[1].data) != bytes(sent[1].data)  # the fault still acts on the rest
+        assert node.fault_stats()[0]["matched"] == 1  # the exempt frames are not counted
+    finally:
+        node.shutdown()
+        peer.shutdown()
+
+
 def test_shutdown_shuts_the_inner_bus_and_counts_pending_frames() -> None:
     clock = FakeClock()
     wrapped, rx = bus_pair("delay:ms=50", clock=clock)

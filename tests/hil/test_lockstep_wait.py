@@ -78,44 +78,56 @@ def test_a_node_given_a_spin_out_of_range_exits_2_with_one_line(tmp_path):
 
 
 class RecordingBus(VirtualBus):
-    """python-can's virtual bus, recording the timeout of every recv call."""
+    """python-can's virtual bus, recording the timeout of every recv call and, for the
+    calls that returned a frame, that timeout."""
 
     def __init__(self, channel: str) -> None:
         super().__init__(channel=channel, receive_own_messages=False)
         self.timeouts: list[float | None] = []
+        self.got_with: list[float | None] = []
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
         self.timeouts.append(timeout)
-        return super().recv(timeout)
+        msg = super().recv(timeout)
+        if msg is not None:
+            self.got_with.append(timeout)
+        return msg
 
 
 def _echo_through_runner(spin_s: float, name: str) -> tuple[RecordingBus, list[float]]:
-    """An echo node's NodeRunner answering 20 pings with ``spin_s``."""
+    """An echo node's NodeRunner (a thread) answering 20 pings (this thread) with
+    ``spin_s``; the interpreter hands the GIL over every 10 us meanwhile, so that the
+    pinger can answer while the runner busy-polls (as a process of its own would)."""
     node_bus = RecordingBus(f"wait-{name}")
     pinger = VirtualBus(channel=f"wait-{name}", receive_own_messages=False)
     runner = NodeRunner(EchoNode(), node_bus, max_wall_s=10.0, spin_s=spin_s)
     thread = threading.Thread(target=runner.run, args=("lockstep",))
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)
     thread.start()
     try:
         rtts = measure_round_trips(pinger, 20)
     finally:
         runner.stop.set()
         thread.join(5)
+        sys.setswitchinterval(interval)
         node_bus.shutdown()
         pinger.shutdown()
+    assert not thread.is_alive(), "the runner did not stop"
     return node_bus, rtts
 
 
 def test_a_lockstep_runner_with_a_spin_polls_before_it_blocks():
     bus, rtts = _echo_through_runner(3e-4, "spin")
-    assert len(rtts) == 20
-    assert bus.timeouts.count(0.0) >= 20  # at least one poll per frame
-    assert max(t for t in bus.timeouts if t is not None) > 0  # and it blocks in between
+    assert len(rtts) == 20 and len(bus.got_with) == 20
+    assert 0.0 in bus.got_with  # frames taken by a poll (the pinger answers at once)
+    assert bus.timeouts[0] == 0.0  # it polls first
+    assert any(t == 0.02 for t in bus.timeouts)  # and blocks when a poll of 0.3 ms is over
 
 
 def test_a_lockstep_runner_without_a_spin_never_polls():
     bus, rtts = _echo_through_runner(0.0, "block")
-    assert len(rtts) == 20 and 0.0 not in bus.timeouts
+    assert len(rtts) == 20 and 0.0 not in bus.timeouts and 0.0 not in bus.got_with
 
 
 def test_the_recorder_naps_when_nothing_waits_and_blocks_without_a_nap():
@@ -133,3 +145,17 @@ def test_the_recorder_naps_when_nothing_waits_and_blocks_without_a_nap():
 def test_lockstep_spin_with_realtime_mode_exits_2_with_one_line(tmp_path):
     line = _node_refuses(tmp_path, "--mode", "realtime", "--lockstep-spin", "0.001")
     assert "--lockstep-spin applies to --mode lockstep only" in line
+
+
+def test_lockstep_spin_at_a_real_time_priority_exits_2_with_one_line(tmp_path):
+    line = _node_refuses(tmp_path, "--rt-priority", "50", "--lockstep-spin", "0.001")
+    assert "--lockstep-spin with --rt-priority" in line
+
+
+def test_a_null_node_refuses_realtime_with_one_line(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "node", "null-ecu", "--mode", "realtime",
+         "--channel", str(tmp_path / "m")], cwd=REPO, capture_output=True, text=True, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "node null-ecu: --mode realtime not supported (lockstep only)" in lines[0]

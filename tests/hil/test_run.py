@@ -144,6 +144,9 @@ def test_virtual_bus_runs_nodes_in_one_process_with_same_frames(tmp_path, closed
     summary = json.loads(js.read_text())
     assert summary["voltage_frames_sha256"] == voltage_digest(closed_loop_frames)
     assert summary["bus"].startswith("virtual")
+    # threads share the GIL: nobody busy-polls, the recorder blocks (nothing is placed)
+    assert summary["waiting"] == {"lockstep_spin_s": {"ecu": 0.0, "plant": 0.0, "vcu": 0.0},
+                                  "recorder_nap_s": 0.0}
 
 
 def _descendants(pid: int) -> list[psutil.Process]:

@@ -42,9 +42,12 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     else:
         assert rtt["median_ms"] == rtt["free_median_ms"]
     assert lock["cycle_over_free_round_trip"] == lock["cycle_ms"] / rtt["free_median_ms"]
-    floor = lock["floor"]  # null nodes, the same cycles
-    assert floor["cycles"] == lock["cycles"] and floor["cycle_ms"] > 0
-    assert floor["over_round_trip"] == floor["cycle_ms"] / rtt["median_ms"]
+    floor = lock["floor"]  # null nodes, placed and waiting as the loop's (their own stats)
+    assert floor["cycle_ms"] > 0 and floor["over_round_trip"] == floor["cycle_ms"] / rtt["median_ms"]
+    assert floor["cycle_over_floor"] == lock["cycle_ms"] / floor["cycle_ms"]
+    for role in ("plant", "ecu", "vcu"):
+        assert floor["nodes"][role]["cpus"] == lock["placement"].get(role, "any")
+        assert floor["nodes"][role]["lockstep_spin_s"] == lock["spin_s"][role]
     assert "the loop's floor: null nodes" in proc.stdout
     assert fig["buses"]["remote"]["lockstep"]["placement"] == {}  # relayed: not paired
     assert "realtime" not in fig
