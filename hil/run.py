@@ -111,19 +111,22 @@ DRAIN_MAX_S = 2.0
 SCHEDULE_GRACE_S = 0.5  # realtime with faults: wait this long past the last release
 
 
+class RunFailed(RuntimeError):
+    """The run could not complete (message says why)."""
+
+
 def recorder_recv(bus, nap_s: float,  # noqa: ANN001 - can.BusABC
                   sleep: Callable[[float], None] = time.sleep) -> can.Message | None:
     """The recorder's next frame, or None. ``nap_s`` > 0: one poll, and when nothing
     waits a sleep of ``nap_s`` (no frame ever wakes it; hil.placement.recorder_nap);
-    0: blocks on the bus for up to 50 ms."""
-    msg = bus.recv(0.0 if nap_s else 0.05)
+    0: blocks on the bus for up to 50 ms. A bus whose transport is gone: RunFailed."""
+    try:
+        msg = bus.recv(0.0 if nap_s else 0.05)
+    except BUS_GONE_ERRORS as err:
+        raise RunFailed(f"bus lost: {err!r}") from err
     if msg is None and nap_s:
         sleep(nap_s)
     return msg
-
-
-class RunFailed(RuntimeError):
-    """The run could not complete (message says why)."""
 
 
 def _progress(cfg: RunConfig, done: int, total: int, t0: float) -> None:
@@ -167,10 +170,7 @@ def _listen(
         if (schedule_end is not None and time.perf_counter() > schedule_end
                 and time.perf_counter() - last_change > QUIET_S):
             break
-        try:
-            msg = recorder_recv(mon_bus, nap_s)
-        except BUS_GONE_ERRORS as err:
-            raise RunFailed(f"bus lost: {err!r}") from err
+        msg = recorder_recv(mon_bus, nap_s)
         now = time.perf_counter()
         if msg is not None:
             log.write(msg)

@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from hil.bus import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
+from hil.bus import BusSpec, close_bus, open_bus
 from hil.nodes.factory import NodeOptions
 from hil.nodes.hosts import ProcessNodes
 from hil.nodes.monitor import ID_VOLTAGE, BusMonitor
@@ -52,10 +52,7 @@ def loop_floor(spec: BusSpec, supervisor: Supervisor, workdir: Path, options: No
             nodes.go(t0)
             deadline, next_check = t0 + LIMIT_S, t0 + CHECK_EVERY_S
             while monitor.voltage_count < options.cycles:
-                try:
-                    msg = recorder_recv(bus, nap_s)
-                except BUS_GONE_ERRORS as err:
-                    raise RuntimeError(f"loop floor: bus lost: {err!r}") from err
+                msg = recorder_recv(bus, nap_s)  # RunFailed (a RuntimeError): bus lost
                 now = time.perf_counter()
                 if msg is not None:
                     monitor.on_message(msg)
