@@ -15,7 +15,9 @@
    :class:`hil.nodes.monitor.BusMonitor` (counts, losses, E2E, trajectory);
 4. the run ends when the ECU has sent the scenario's last voltage frame
    (``cycles`` frames; realtime also ends at a wall deadline), fails when a node
-   dies (its exit code is reported), when lockstep stalls, or on SIGINT/SIGTERM;
+   dies (its exit code is reported; the others' reaction, such as the corner's driver
+   watchdog, is recorded for AFTER_FAILURE_S more), when lockstep stalls, or on
+   SIGINT/SIGTERM;
 5. on every exit path the nodes and the server are stopped (nothing left behind)
    and the log is closed; the summary is built from the monitor and node stats.
 
@@ -108,6 +110,7 @@ START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal
 SERVER_PRIORITY_BOOST = 10  # SCHED_FIFO: the relay server runs above the nodes
 QUIET_S = 0.1  # after the last voltage frame: the bus counts as done after this silence
 DRAIN_MAX_S = 2.0
+AFTER_FAILURE_S = 0.1  # a node died: record the others this long before stopping them
 SCHEDULE_GRACE_S = 0.5  # realtime with faults: wait this long past the last release
 
 
@@ -182,6 +185,9 @@ def _listen(
         next_check = now + 0.1
         failed = nodes.failures()
         if failed:
+            # the others' reaction to the loss (the corner's driver watchdog, the ECU's
+            # sensor timeout: a few cycles) belongs in the log: record a little longer
+            _record_until(mon_bus, log, monitor, time.perf_counter() + AFTER_FAILURE_S)
             raise RunFailed(nodes.describe(failed))
         problem = alive_check()
         if problem:
@@ -198,19 +204,26 @@ def _listen(
             _progress(cfg, monitor.voltage_count, total, t0)
     # frames the nodes may still be sending (realtime: a late corner's last sensor
     # frames): record until the bus is quiet for QUIET_S, at most DRAIN_MAX_S
-    end = time.perf_counter() + DRAIN_MAX_S
-    quiet_until = time.perf_counter() + QUIET_S
-    while time.perf_counter() < min(end, quiet_until):
+    _record_until(mon_bus, log, monitor, time.perf_counter() + DRAIN_MAX_S, quiet_s=QUIET_S)
+    if cfg.progress:
+        _progress(cfg, monitor.voltage_count, total, t0)
+
+
+def _record_until(mon_bus, log: CanLogs, monitor: BusMonitor, end_s: float,  # noqa: ANN001
+                  quiet_s: float | None = None) -> None:
+    """Record frames until ``end_s`` (time.perf_counter), or until the bus has been
+    quiet for ``quiet_s``; a bus that is gone ends it."""
+    quiet_until = None if quiet_s is None else time.perf_counter() + quiet_s
+    while time.perf_counter() < (end_s if quiet_until is None else min(end_s, quiet_until)):
         try:
             msg = mon_bus.recv(0.01)
         except BUS_GONE_ERRORS:
-            break
+            return
         if msg is not None:
             log.write(msg)
             monitor.on_message(msg)
-            quiet_until = time.perf_counter() + QUIET_S
-    if cfg.progress:
-        _progress(cfg, monitor.voltage_count, total, t0)
+            if quiet_s is not None:
+                quiet_until = time.perf_counter() + quiet_s
 
 
 RUN_PREFIX = "emb-hil-run-"

@@ -33,6 +33,7 @@ import pytest
 from firmware_model.com_contract import DriverStatus, EcuState, load_contract
 from firmware_model.ecu_config import EcuConfig
 from hil.logread import read_log
+from hil.run import AFTER_FAILURE_S
 from plant.corner_com import CornerComConfig
 
 EMB_HIL = [sys.executable, "-m", "hil.cli"]
@@ -175,6 +176,9 @@ def test_kill_ecu_mid_brake_corner_watchdog_cuts_the_motor(tmp_path: Path, bus: 
             watchdog_at = corner_cycles
             break
     assert watchdog_at is not None, "the corner never reported its watchdog"
+    # the run recorded the corner's reaction for AFTER_FAILURE_S after it saw the death
+    recorded_after_s = frames[-1].timestamp_s - frames[last_volt].timestamp_s
+    assert recorded_after_s >= 0.8 * AFTER_FAILURE_S, recorded_after_s
     print(f"\nECU killed: WATCHDOG reported {watchdog_at} corner cycles after the last voltage frame")
     # WATCHDOG (0 V) from the 3rd cycle without a command; MotorState reports every 10
     assert watchdog_at <= CornerComConfig().watchdog_cycles + CornerComConfig().motor_state_period_cycles
