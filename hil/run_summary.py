@@ -55,17 +55,20 @@ from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
 from hil.closed_loop import run_closed_loop
 from hil.metrics import tracking_metrics
 from hil.nodes.factory import NodeOptions
+from hil.nodes.corner import CornerNode
+from hil.nodes.ecu import EcuNode
 from hil.nodes.loop_adapter import FullEcuCycle
 from hil.nodes.monitor import BusMonitor
+from hil.nodes.vcu import VcuNode
 from hil.scenarios import get_scenario
 from plant.corner import BrakeCorner
 from plant.params import load_params
 
 SENDERS = {0x0A0: "ecu", 0x0B0: "plant", 0x0C0: "plant", 0x100: "vcu", 0x180: "ecu"}
-#: the nodes that receive each frame (their ``rx_ids``; the VCU takes CORNER_MotorState
-#: as the clock of a lockstep run, hil.nodes.vcu)
-RECEIVERS = {0x0A0: ("plant",), 0x0B0: ("ecu",), 0x0C0: ("ecu", "vcu"), 0x100: ("ecu",),
-             0x180: ("vcu",)}
+_RX_IDS = {"plant": CornerNode.rx_ids, "ecu": EcuNode.rx_ids, "vcu": VcuNode.rx_ids}
+#: the nodes that receive each frame: those whose ``rx_ids`` name it (the VCU takes
+#: CORNER_MotorState as the clock of a lockstep run, hil.nodes.vcu)
+RECEIVERS = {fid: tuple(role for role, ids in _RX_IDS.items() if fid in ids) for fid in SENDERS}
 
 
 def voltage_digest(frames: list[bytes]) -> str:
@@ -322,7 +325,7 @@ def write_json(summary: dict[str, Any], path: Path) -> None:
 
 
 def cause_text(timing: dict) -> str:
-    """``" (woke late 3, long work 1)"``: the diagnosed overruns by cause (hil.clock)."""
+    """``" (slept late 3, long work 1)"``: the diagnosed overruns by cause (hil.clock)."""
     causes = {c: n for c, n in (timing.get("overrun_causes") or {}).items() if n}
     if not causes:
         return ""
