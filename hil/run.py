@@ -40,6 +40,7 @@ compares the run with the one-process closed loop (``metrics``).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 import tempfile
@@ -210,11 +211,11 @@ def _listen(
 
 
 def _record_until(mon_bus, log: CanLogs, monitor: BusMonitor, end_s: float,  # noqa: ANN001
-                  quiet_s: float | None = None) -> None:
+                  quiet_s: float = math.inf) -> None:
     """Record frames until ``end_s`` (time.perf_counter), or until the bus has been
     quiet for ``quiet_s``; a bus that is gone ends it."""
-    quiet_until = None if quiet_s is None else time.perf_counter() + quiet_s
-    while time.perf_counter() < (end_s if quiet_until is None else min(end_s, quiet_until)):
+    quiet_until = time.perf_counter() + quiet_s
+    while time.perf_counter() < min(end_s, quiet_until):
         try:
             msg = mon_bus.recv(0.01)
         except BUS_GONE_ERRORS:
@@ -222,8 +223,7 @@ def _record_until(mon_bus, log: CanLogs, monitor: BusMonitor, end_s: float,  # n
         if msg is not None:
             log.write(msg)
             monitor.on_message(msg)
-            if quiet_s is not None:
-                quiet_until = time.perf_counter() + quiet_s
+            quiet_until = time.perf_counter() + quiet_s
 
 
 RUN_PREFIX = "emb-hil-run-"

@@ -61,7 +61,6 @@ from hil.placement import (
     DEFAULT_PLACEMENT,
     add_placement_argument,
     available_cpus,
-    busy_polling,
     cpus_argv,
     lockstep_spin,
     pinned,
@@ -251,7 +250,7 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
         after = bare_round_trip(spec, sup, workdir, args.pings)
         alike_after = bare_round_trip(spec, sup, workdir, args.pings, **alike) if plan else None
         one_cpu = bare_round_trip(spec, sup, workdir, args.pings, cpus=plan.get("plant")) \
-            if plan and busy_polling(plan) else None
+            if alike["spin_s"] else None  # the loop busy-polls: also the blocking one
         loaded = bare_round_trip(spec, sup, workdir, args.pings, listeners=2)
     finally:
         manager.stop()
