@@ -24,10 +24,17 @@ What it models of a CAN bus, and what not:
   as on every bus. A later ``set_filters`` that *widens* the filters reaches a sender
   at that sender's next receive: until then frames outside the old filters may not
   reach the node (a sender that never receives keeps the old filters);
-* the timestamp is the receiver's ``time.time()`` when it delivered the frame, as a
-  logger's receive stamp: never decreasing. The record also carries the sender's
-  ``time.monotonic()`` at send (one clock for all processes of a machine), which
-  orders what a receiver reads from several peers (``MeshBus._drain``);
+* the timestamp is the frame's send time, the same at every receiver, as a CAN
+  controller's hardware stamp marks the frame on the wire (and as python-can's
+  ``virtual`` interface stamps): the record carries the sender's ``time.monotonic()``
+  at send (one clock for all processes of a machine), which the receiver puts on the
+  wall clock (``+ time.time() - time.monotonic()``, taken when its bus opened). So a
+  stamp does not depend on when the receiver reads: a recorder that reads in batches
+  logs the same times as one woken by every frame. A receiver's stamps never
+  decrease: a frame whose write was still under way while the receiver read its
+  other peers (microseconds) is stamped no earlier than the frame delivered before
+  it. The send stamp also orders what a receiver reads from several peers
+  (``MeshBus._drain``);
 * a receiver that does not keep up: frames wait in the kernel socket buffer, then in a
   per-peer send queue of at most ``max_pending_frames`` frames (default 20 000); past
   that the frame is dropped for that receiver and counted in ``overrun_frames``, as a
@@ -158,7 +165,9 @@ class MeshBus(can.BusABC):
         self._send_order: list[tuple[int, _Peer]] = []
         self._rx: deque[can.Message] = deque()
         self._held: list[tuple[float, can.Message]] = []  # read, sent after the last cut
-        self._last_received_s = 0.0
+        # the wall clock at open, advanced by the monotonic clock: the frames' stamps
+        self._wall_minus_monotonic_s = time.time() - time.monotonic()
+        self._last_stamp_s = 0.0  # the last delivered frame's stamp (they never decrease)
         self._own = bool(receive_own_messages)
         self._max_pending = int(max_pending_frames)
         self._hello = encode_hello(None)
@@ -277,7 +286,8 @@ class MeshBus(can.BusABC):
         with self._lock:
             if self._joins.poll(0):
                 self._accept()
-            record = encode_frame(msg, time.monotonic())
+            sent_s = time.monotonic()
+            record = encode_frame(msg, sent_s)
             for fd, peer in self._send_order:
                 if not _matches(peer.filters, msg):
                     continue
@@ -288,7 +298,7 @@ class MeshBus(can.BusABC):
                     self._drop(fd)
             if self._own:
                 _, own = _message(record, 0)
-                own.timestamp, own.is_rx = time.time(), False
+                own.timestamp, own.is_rx = self._stamp(sent_s), False
                 self._rx.append(own)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
@@ -346,16 +356,19 @@ class MeshBus(can.BusABC):
             if not batch:
                 return
             batch.sort(key=_send_stamp)
-            # one receive stamp per delivery, never below the previous one (time.time()
-            # itself may step back when the system clock is set)
-            received_s = self._last_received_s = max(time.time(), self._last_received_s)
             for sent_s, msg in batch:
                 if sent_s > cut_s:
                     self._held.append((sent_s, msg))
                 else:
-                    msg.timestamp = received_s
+                    msg.timestamp = self._stamp(sent_s)
                     self._rx.append(msg)
                     self.rx_frames += 1
+
+    def _stamp(self, sent_s: float) -> float:
+        """The timestamp of a frame sent at ``sent_s`` (monotonic s): wall-clock s, never
+        below the previous frame's."""
+        self._last_stamp_s = max(sent_s + self._wall_minus_monotonic_s, self._last_stamp_s)
+        return self._last_stamp_s
 
     def _read(self, fd: int, batch: list[tuple[float, can.Message]]) -> None:
         peer = self._peers.get(fd)
@@ -461,7 +474,7 @@ def _send_stamp(item: tuple[float, can.Message]) -> float:
 
 
 def _message(buf: bytes | bytearray, pos: int) -> tuple[float, can.Message]:
-    """(send stamp, message) of the record at ``pos`` (timestamp set on delivery)."""
+    """(send stamp, message) of the record at ``pos`` (timestamp set on delivery: _stamp)."""
     sent_s, ident, _, flags, dlc, length = _HEADER.unpack_from(buf, pos)
     start = pos + _HEADER.size
     return sent_s, can.Message(

@@ -24,8 +24,8 @@ busy-polling node, and on a CPU of its own each frame sent to it woke that CPU
 (`python bench/bench_recorder_share.py`, ms per cycle blocking / napping / no recorder:
 split 0.192 in all three rounds / 0.117-0.125 / 0.093-0.104, pair 0.199-0.204 /
 0.161-0.185 / 0.163-0.173; for pair one 3-round sample, README). Its log keeps every
-frame in order; the receive timestamps of a lockstep log (the wall clock of a run
-faster than real time, no meaning for the simulation) come in batches of up to one nap.
+frame in order, and on emb-mesh every frame's send time (hil.meshbus), however late
+the recorder reads it.
 
 Realtime runs are never placed: their priority (SCHED_FIFO) already keeps the others off
 them, and paired the corner and the ECU tasks waited for each other on the shared CPU

@@ -58,12 +58,43 @@ def test_frames_cross_processes_in_order_with_every_field(tmp_path):
         for m in sent:
             bus.send(m)
         got = [bus.recv(10) for _ in sent]
+        t_after = time.time()
         for a, b in zip(sent, got):
             assert b is not None and b.equals(a, timestamp_delta=None, check_channel=False)
-            assert b.timestamp >= t_before  # stamped when received
+            assert t_before - 1e-3 <= b.timestamp <= t_after + 1e-3  # the echo's send time
         assert echo.wait(10) == 0
     finally:
         bus.shutdown()
+
+
+def test_a_frame_is_stamped_when_sent_the_same_at_every_receiver_however_late_it_is_read(tmp_path):
+    """The stamp is the frame's time on the bus (as a CAN controller's hardware stamp),
+    not the moment a receiver happened to read it: a recorder that reads in batches
+    logs the times a recorder woken by every frame would."""
+    with MeshBus(tmp_path) as early, MeshBus(tmp_path) as late, MeshBus(tmp_path) as tx:
+        before = time.time()
+        tx.send(_msg(0x0A0, b"\x01"))
+        after = time.time()
+        now_read = early.recv(5)
+        time.sleep(0.3)  # the other receiver reads 0.3 s later
+        later_read = late.recv(5)
+        assert now_read is not None and later_read is not None
+        assert before - 1e-3 <= now_read.timestamp <= after + 1e-3
+        assert abs(later_read.timestamp - now_read.timestamp) < 1e-3  # not 0.3 s later
+        tx.send(_msg(0x0A1, b"\x02"))
+        time.sleep(0.05)
+        second = late.recv(5)
+        assert second is not None and second.timestamp >= later_read.timestamp
+
+
+def test_a_frame_sent_before_the_last_delivered_one_is_not_stamped_earlier(tmp_path):
+    """A write still under way while the receiver read its other peers can deliver a
+    frame sent a little before the last one delivered: its stamp is clamped."""
+    with MeshBus(tmp_path) as bus:
+        t = time.monotonic()
+        first = bus._stamp(t)
+        assert bus._stamp(t - 5e-6) == first  # sent 5 us earlier, delivered after
+        assert bus._stamp(t + 1e-3) == pytest.approx(first + 1e-3, abs=1e-9)
 
 
 def test_sender_honours_the_receivers_filters_and_own_frames_only_on_request(tmp_path):
@@ -135,7 +166,7 @@ def test_a_receiver_that_never_reads_costs_bounded_memory_and_counted_overruns(t
 def test_a_recorder_sees_every_answer_after_its_cause(tmp_path):
     """A pings, B answers, C records everything: in C's order every answer k comes
     after ping k (a shared bus's order), although they reach C on two sockets, and
-    C's receive stamps never go back (a log must not)."""
+    C's stamps never go back (a log must not)."""
     recorder = _child("""
         order = []
         last = 0.0
