@@ -6,7 +6,8 @@ work) as node processes on the bus, with the CPUs and the busy-polling of a lock
 run's corner, ECU and VCU (``plan``, hil.placement), and this thread as the recorder
 (on the recorder's CPUs, napping as a run's does, every frame through a
 :class:`hil.nodes.monitor.BusMonitor`, no log). Its cycle is what the harness and the
-bus cost a lockstep cycle: the floor under the loop of the real nodes.
+bus cost a lockstep cycle: the floor under the loop of the real nodes; its cycles one by
+one (:mod:`hil.cycle_anatomy`) show which of them cost more than a round trip.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import time
 from pathlib import Path
 
 from hil.bus import BusSpec, close_bus, open_bus
+from hil.cycle_anatomy import cycle_anatomy
 from hil.nodes.factory import NodeOptions
 from hil.nodes.hosts import ProcessNodes
 from hil.nodes.monitor import ID_VOLTAGE, BusMonitor
@@ -71,6 +73,7 @@ def loop_floor(spec: BusSpec, supervisor: Supervisor, workdir: Path, options: No
         stats = nodes.stop()
     cycles = monitor.voltage_count
     return {"cycles": cycles, "loop_wall_s": last - t0, "cycle_ms": (last - t0) / cycles * 1e3,
+            "anatomy": cycle_anatomy(monitor.trajectory.voltage_stamp_s),
             "nodes": {role: {"cpus": stats.get(name, {}).get("cpus"),
                              "lockstep_spin_s": stats.get(name, {}).get("lockstep_spin_s")}
                       for role, name in roles.items()}}

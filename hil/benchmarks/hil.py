@@ -53,6 +53,7 @@ from hil.benchmarks._stall_witness import (
     witnessed,
 )
 from hil.bus import BUS_GONE_ERRORS, DEFAULT_INTERFACE, BusSpec, close_bus, open_bus
+from hil.cycle_anatomy import cycle_anatomy
 from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
 from hil.nodes.factory import DEFAULT_RT_PRIORITY, PERIOD_S, NodeOptions
@@ -282,11 +283,38 @@ def lockstep_on(interface: str, sup: Supervisor, workdir: Path, args: argparse.N
             "goal_ratio": GOAL_RATIO,
             "goal_met": cycle_ms / rtt["median_ms"] <= GOAL_RATIO,
             "voltage_frames_sha256": summary["voltage_frames_sha256"],
+            # cycle by cycle, from the voltage frames' stamps (hil.cycle_anatomy)
+            "anatomy": _over_round_trip(
+                cycle_anatomy(result.monitor.trajectory.voltage_stamp_s), rtt["median_ms"]),
             # null nodes: the same frames, placement and waiting, no work (_loop_floor)
             "floor": {**floor, "over_round_trip": floor["cycle_ms"] / rtt["median_ms"],
-                      "cycle_over_floor": cycle_ms / floor["cycle_ms"]},
+                      "cycle_over_floor": cycle_ms / floor["cycle_ms"],
+                      "anatomy": _over_round_trip(floor["anatomy"], rtt["median_ms"])},
         },
     }
+
+
+def _over_round_trip(anatomy: dict | None, round_trip_ms: float) -> dict | None:
+    """``anatomy`` (hil.cycle_anatomy) with its plain cycle over the round trip."""
+    if anatomy is None:
+        return None
+    return {**anatomy, "plain_over_round_trip": anatomy["plain_median_ms"] / round_trip_ms}
+
+
+def _anatomy_line(label: str, ls: dict) -> list[str]:
+    """The cycle-by-cycle line of the lockstep loop and of its floor (none without them)."""
+    real, floor = ls.get("anatomy"), ls.get("floor", {}).get("anatomy")
+    if not real or not floor:
+        return []
+    return [
+        f"[{label}] cycle by cycle (the voltage frames' send stamps, medians): a plain cycle "
+        f"{real['plain_median_ms']:.3f} ms = {real['plain_over_round_trip']:.2f} x the round "
+        f"trip (the floor's {floor['plain_median_ms']:.3f} ms = "
+        f"{floor['plain_over_round_trip']:.2f} x); each 10th cycle waits for the VCU's "
+        f"request, {real['request_median_ms']:.3f} ms (floor {floor['request_median_ms']:.3f}), "
+        f"and the one after {real['after_request_median_ms']:.3f} ms (floor "
+        f"{floor['after_request_median_ms']:.3f}): the VCU adds {real['vcu_share_ms']:.3f} ms "
+        f"to the average cycle (floor {floor['vcu_share_ms']:.3f})"]
 
 
 def coincident(a_s: list[float], b_s: list[float], window_s: float) -> int:
@@ -417,6 +445,7 @@ def _bus_lines(label: str, fig: dict, c: dict[str, float]) -> list[str]:
         f"corner {c['plant']:.3f}, VCU {c['vcu']:.3f}; in one process, no bus), the bus and "
         f"the scheduler the other {ls['cycle_ms'] - c['total']:.3f} ms; a cycle is a round "
         f"trip plus that work at least: {bound:.2f} x the round trip",
+        *_anatomy_line(label, ls),
     ]
     return lines
 

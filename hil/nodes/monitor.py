@@ -75,7 +75,9 @@ class Trajectory:
     drive_enable: list[int] = field(default_factory=list)
     force_raw: list[int] = field(default_factory=list)
     request_raw: list[int] = field(default_factory=list)
-    recv_time_s: list[float] = field(default_factory=list)
+    # ECU_VoltageCmd k's timestamp as the recorder's bus gave it (s; emb-mesh: its send
+    # time), so the differences are the cycles' durations (hil.cycle_anatomy)
+    voltage_stamp_s: list[float] = field(default_factory=list)
 
 
 class BusMonitor:
@@ -162,7 +164,7 @@ class BusMonitor:
         traj.drive_enable.append(int(values.get("VoltageCmd_DriveEnable", 0)))
         traj.force_raw.append(self._force_raw)
         traj.request_raw.append(self._request_raw)
-        traj.recv_time_s.append(float(timestamp or 0.0))
+        traj.voltage_stamp_s.append(float(timestamp or 0.0))
 
     def frame_summary(self) -> dict:
         out = {f"0x{fid:03X}": c.as_dict() for fid, c in sorted(self.counts.items())}
