@@ -23,6 +23,7 @@ import time
 from array import array
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import Protocol
 
 Now = Callable[[], float]
 #: ``wait(deadline_s)``: block until about ``deadline_s`` (on the ``now`` clock)
@@ -208,15 +209,36 @@ class RunQueueWait:
             self._fd = None
 
 
-def sleep_then_spin(now: Now = time.perf_counter, spin_s: float = 2e-4) -> Wait:
-    """A waiter that sleeps until ``spin_s`` before the deadline, then busy-waits."""
+class WaitObserver(Protocol):
+    """Told where a :func:`sleep_then_spin` wait is (hil.cycle_diagnosis.CycleDiagnosis)."""
+
+    def waiting(self) -> None: ...
+
+    def sleeping(self) -> None: ...
+
+    def spinning(self) -> None: ...
+
+
+def sleep_then_spin(now: Now = time.perf_counter, spin_s: float = 2e-4, *,
+                    sleep: Callable[[float], None] = time.sleep,
+                    observer: WaitObserver | None = None) -> Wait:
+    """A waiter that sleeps until ``spin_s`` before the deadline, then busy-waits;
+    ``observer`` is told when a wait begins, when it sleeps and when it busy-waits (a
+    busy-wait only if the sleep ended before the deadline)."""
 
     def wait(deadline_s: float) -> None:
+        if observer is not None:
+            observer.waiting()
         remaining = deadline_s - now()
         if remaining > spin_s:
-            time.sleep(remaining - spin_s)
-        while now() < deadline_s:
-            pass
+            if observer is not None:
+                observer.sleeping()
+            sleep(remaining - spin_s)
+        if now() < deadline_s:
+            if observer is not None:
+                observer.spinning()
+            while now() < deadline_s:
+                pass
 
     return wait
 

@@ -32,6 +32,7 @@ from hil.clock import (
     count_causes,
     overrun_cause,
     percentile,
+    sleep_then_spin,
 )
 
 #: a cycle whose work took more CPU than this is counted in ``work_cpu_cycles_over``
@@ -117,19 +118,5 @@ class CycleDiagnosis:
 def diagnosed_sleep_then_spin(diagnosis: CycleDiagnosis,
                               sleep: Callable[[float], None] = time.sleep) -> Wait:
     """:func:`hil.clock.sleep_then_spin` on ``diagnosis``'s clock and spin, telling it
-    when the task sleeps and when it busy-waits (a busy-wait only if the sleep ended
-    before the deadline)."""
-    now, spin_s = diagnosis.now, diagnosis.spin_s
-
-    def wait(deadline_s: float) -> None:
-        diagnosis.waiting()
-        remaining = deadline_s - now()
-        if remaining > spin_s:
-            diagnosis.sleeping()
-            sleep(remaining - spin_s)
-        if now() < deadline_s:
-            diagnosis.spinning()
-            while now() < deadline_s:
-                pass
-
-    return wait
+    when the task sleeps and when it busy-waits."""
+    return sleep_then_spin(diagnosis.now, diagnosis.spin_s, sleep=sleep, observer=diagnosis)
