@@ -28,13 +28,15 @@ What it models of a CAN bus, and what not:
   controller's hardware stamp marks the frame on the wire (and as python-can's
   ``virtual`` interface stamps): the record carries the sender's ``time.monotonic()``
   at send (one clock for all processes of a machine), which the receiver puts on the
-  wall clock (``+ time.time() - time.monotonic()``, taken when its bus opened). So a
-  stamp does not depend on when the receiver reads: a recorder that reads in batches
-  logs the same times as one woken by every frame. A receiver's stamps never
-  decrease: a frame whose write was still under way while the receiver read its
-  other peers (microseconds) is stamped no earlier than the frame delivered before
-  it. The send stamp also orders what a receiver reads from several peers
-  (``MeshBus._drain``);
+  wall clock (``+ time.time() - time.monotonic()``, read when its bus opened, to within
+  a microsecond or so: :func:`_wall_minus_monotonic_s`; a wall clock set between two
+  buses' opening shifts one against the other). So a stamp does not depend on when the
+  receiver reads: a recorder that reads in batches logs the same times as one woken by
+  every frame. A receiver's stamps never decrease: a frame delivered after one sent
+  later is stamped as that one (a write under way while the receiver read its other
+  peers: microseconds; a frame that waited in its sender's queue for a receiver that
+  fell behind: as long as it waited). The send stamp also orders what a receiver reads
+  from several peers (``MeshBus._drain``);
 * a receiver that does not keep up: frames wait in the kernel socket buffer, then in a
   per-peer send queue of at most ``max_pending_frames`` frames (default 20 000); past
   that the frame is dropped for that receiver and counted in ``overrun_frames``, as a
@@ -62,6 +64,7 @@ import struct
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -166,7 +169,7 @@ class MeshBus(can.BusABC):
         self._rx: deque[can.Message] = deque()
         self._held: list[tuple[float, can.Message]] = []  # read, sent after the last cut
         # the wall clock at open, advanced by the monotonic clock: the frames' stamps
-        self._wall_minus_monotonic_s = time.time() - time.monotonic()
+        self._wall_minus_monotonic_s = _wall_minus_monotonic_s()
         self._last_stamp_s = 0.0  # the last delivered frame's stamp (they never decrease)
         self._own = bool(receive_own_messages)
         self._max_pending = int(max_pending_frames)
@@ -459,6 +462,21 @@ def _wait(readers: list[socket.socket], writers: list[socket.socket],
     ready_in = [by_fd[fd] for fd, ev in events if ev & (select.POLLIN | select.POLLHUP | select.POLLERR)]
     ready_out = [by_fd[fd] for fd, ev in events if ev & select.POLLOUT]
     return ready_in, ready_out
+
+
+def _wall_minus_monotonic_s(samples: int = 5, monotonic: Callable[[], float] = time.monotonic,
+                            wall_clock: Callable[[], float] = time.time) -> float:
+    """``time.time() - time.monotonic()`` (s), from the reading whose two monotonic
+    readings around the wall clock's were closest (a process preempted in between
+    would otherwise shift every stamp of its bus)."""
+    best_gap, offset = float("inf"), 0.0
+    for _ in range(samples):
+        before = monotonic()
+        wall = wall_clock()
+        after = monotonic()
+        if after - before < best_gap:
+            best_gap, offset = after - before, wall - (before + after) / 2
+    return offset
 
 
 def _read_filters(path: Path) -> list[dict] | None:

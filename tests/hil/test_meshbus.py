@@ -16,6 +16,7 @@ import pytest
 from firmware_model.errors import InputError
 from hil.bus import BusSpec, close_bus, id_filters, open_bus
 from hil.managed_bus import MeshChannel
+from hil import meshbus
 from hil.meshbus import MeshBus
 
 
@@ -94,7 +95,16 @@ def test_a_frame_sent_before_the_last_delivered_one_is_not_stamped_earlier(tmp_p
         t = time.monotonic()
         first = bus._stamp(t)
         assert bus._stamp(t - 5e-6) == first  # sent 5 us earlier, delivered after
-        assert bus._stamp(t + 1e-3) == pytest.approx(first + 1e-3, abs=1e-9)
+        # a wall-clock stamp (about 1.8e9 s) is a double: 0.24 us apart
+        assert bus._stamp(t + 1e-3) - first == pytest.approx(1e-3, abs=1e-6)
+
+
+def test_the_wall_clock_offset_comes_from_its_tightest_reading():
+    """A reading whose process was preempted between its clock reads is not used."""
+    monotonic = iter([10.0, 10.004, 20.0, 20.000002, 30.0, 30.001]).__next__
+    wall = iter([1000.004, 1010.000001, 1020.0]).__next__  # 990.002, 990.0, 989.9995
+    offset = meshbus._wall_minus_monotonic_s(3, monotonic, wall)
+    assert offset == pytest.approx(1010.000001 - 20.000001, abs=1e-9)  # the second reading
 
 
 def test_sender_honours_the_receivers_filters_and_own_frames_only_on_request(tmp_path):
