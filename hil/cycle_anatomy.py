@@ -3,7 +3,8 @@
 Cycle k of a lockstep run ends when the ECU sends ECU_VoltageCmd k, so the differences
 of the voltage frames' timestamps are the cycles' wall durations, when the bus stamps a
 frame with its send time (emb-mesh does, :mod:`hil.meshbus`, and python-can's
-``virtual``; a bus that stamps on receipt adds the recorder's own delays). The cycles
+``virtual``; python-can-remote's frames carry its relay's stamps; a bus that stamps on
+receipt adds the recorder's own delays). A wall-clock stamp is a double: 0.24 us apart. The cycles
 are not alike (architecture.md, cycle semantics):
 
 * a **request cycle** (k % 10 == 0, k > 0) cannot run before the VCU's
@@ -23,10 +24,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from statistics import median
 
-EVERY = 10  # cycles per VCU_BrakeRequest (and MotorState, ECU_Status)
+CYCLES_PER_REQUEST = 10  # ECU cycles per VCU_BrakeRequest (and MotorState, ECU_Status)
 
 
-def cycle_anatomy(voltage_stamps_s: Sequence[float], every: int = EVERY) -> dict | None:
+def cycle_anatomy(voltage_stamps_s: Sequence[float],
+                  every: int = CYCLES_PER_REQUEST) -> dict | None:
     """Median wall duration (ms) of the plain, request and after-request cycles of a
     lockstep run whose ECU_VoltageCmd ``k`` was stamped ``voltage_stamps_s[k]`` (s,
     non-decreasing), and ``vcu_share_ms``: what the request cycles and those after them

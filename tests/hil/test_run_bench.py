@@ -51,11 +51,12 @@ def test_bench_hil_reports_round_trip_and_lockstep_figures(tmp_path):
     assert "the loop's floor: null nodes" in proc.stdout
     for loop in (lock, floor):  # cycle by cycle, from the voltage frames' stamps
         kinds = loop["anatomy"]
+        # send stamps (emb-mesh): a napping recorder's batched receive stamps would give
+        # a plain median of 0 (most frames of a batch stamped alike)
         assert kinds["cycles"] == 99 and kinds["plain_median_ms"] > 0
         assert kinds["plain_over_round_trip"] == kinds["plain_median_ms"] / rtt["median_ms"]
-        # send stamps (emb-mesh): a plain cycle is no longer than the whole loop's average
-        assert kinds["plain_median_ms"] <= loop["cycle_ms"] * 1.5
-    assert "cycle by cycle (the voltage frames' send stamps" in proc.stdout
+        assert kinds["plain_median_ms"] <= loop["cycle_ms"] * 1.5  # a cycle, not a sum of them
+    assert "cycle by cycle (the voltage frames' stamps" in proc.stdout
     assert fig["buses"]["remote"]["lockstep"]["placement"] == {}  # relayed: not paired
     assert "realtime" not in fig
     assert fig["buses"]["emb-mesh"]["lockstep"] == lock  # the goal: judged on the default bus
