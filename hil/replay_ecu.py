@@ -35,8 +35,11 @@ Measured (``emb-hil run --mode realtime``, then ``emb-hil replay --into ecu``):
 three ``step`` logs gave 1, 8 and 15 mismatching frames of 550 with ``sequence``,
 63 to 76 with ``time`` and 0 with ``aligned``; a ``paper-fig7`` log during which the
 machine stalled the bus for 3 ms (the ECU went to FAULT) gave 82, 188 and 21 of 660
-(the ECU's 20-frame fault recovery after the stall is not reconstructed). Lockstep
-logs replay identically with every rule except ``time``.
+(the ECU's 20-frame fault recovery after the stall is not reconstructed). Those logs
+carried the recorder's receive stamps; since emb-mesh stamps each frame with its send
+time (14 Dec, 05:00 UTC), three new ``step`` logs gave 3, 2 and 2 with ``sequence``,
+the same with ``time`` and 0 with ``aligned``. Lockstep logs replay identically with
+every rule except ``time``.
 
 Within a cycle the frames go to the task in identifier order (as the ECU node does;
 the COM layer buckets them per identifier, keeping their order within one).
