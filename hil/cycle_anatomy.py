@@ -24,11 +24,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from statistics import median
 
-CYCLES_PER_REQUEST = 10  # ECU cycles per VCU_BrakeRequest (and MotorState, ECU_Status)
+from hil.nodes.vcu import REQUEST_EVERY
 
 
 def cycle_anatomy(voltage_stamps_s: Sequence[float],
-                  every: int = CYCLES_PER_REQUEST) -> dict | None:
+                  every: int = REQUEST_EVERY) -> dict | None:
     """Median wall duration (ms) of the plain, request and after-request cycles of a
     lockstep run whose ECU_VoltageCmd ``k`` was stamped ``voltage_stamps_s[k]`` (s,
     non-decreasing), and ``vcu_share_ms``: what the request cycles and those after them

@@ -53,11 +53,12 @@ from hil.benchmarks._stall_witness import (
     witnessed,
 )
 from hil.bus import BUS_GONE_ERRORS, DEFAULT_INTERFACE, BusSpec, close_bus, open_bus
-from hil.cycle_anatomy import CYCLES_PER_REQUEST, cycle_anatomy
+from hil.cycle_anatomy import cycle_anatomy
 from hil.managed_bus import MANAGED_BUSES, start_managed_bus
 from hil.nodes.echo import measure_round_trips
 from hil.nodes.factory import DEFAULT_RT_PRIORITY, PERIOD_S, NodeOptions
 from hil.nodes.hosts import ProcessNodes
+from hil.nodes.vcu import REQUEST_EVERY
 from hil.placement import (
     DEFAULT_PLACEMENT,
     add_placement_argument,
@@ -310,9 +311,9 @@ def _anatomy_line(label: str, ls: dict) -> list[str]:
         f"[{label}] cycle by cycle (the voltage frames' stamps, medians): a plain cycle "
         f"{real['plain_median_ms']:.3f} ms = {real['plain_over_round_trip']:.2f} x the round "
         f"trip (the floor's {floor['plain_median_ms']:.3f} ms = "
-        f"{floor['plain_over_round_trip']:.2f} x); each {CYCLES_PER_REQUEST}th cycle waits "
-        f"for the VCU's "
-        f"request, {real['request_median_ms']:.3f} ms (floor {floor['request_median_ms']:.3f}), "
+        f"{floor['plain_over_round_trip']:.2f} x); each {REQUEST_EVERY}th cycle waits for the "
+        f"VCU's request, {real['request_median_ms']:.3f} ms (floor "
+        f"{floor['request_median_ms']:.3f}), "
         f"and the one after {real['after_request_median_ms']:.3f} ms (floor "
         f"{floor['after_request_median_ms']:.3f}): the VCU adds {real['vcu_share_ms']:.3f} ms "
         f"to the average cycle (floor {floor['vcu_share_ms']:.3f})"]

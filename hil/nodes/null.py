@@ -16,8 +16,7 @@ from __future__ import annotations
 
 from firmware_model.frames import CanFrame
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST, ID_STATUS, ID_VOLTAGE
-
-EVERY = 10  # cycles per MotorState, BrakeRequest and ECU_Status
+from hil.nodes.vcu import REQUEST_EVERY  # cycles per MotorState, BrakeRequest, ECU_Status
 _FORCE, _MOTOR = CanFrame(ID_FORCE, bytes(4)), CanFrame(ID_MOTOR, bytes(8))
 _VOLTAGE, _STATUS = CanFrame(ID_VOLTAGE, bytes(4)), CanFrame(ID_STATUS, bytes(8))
 _REQUEST = CanFrame(ID_REQUEST, bytes(4))
@@ -56,7 +55,7 @@ class NullCorner(_NullNode):
     rx_ids = (ID_VOLTAGE,)
 
     def _sensors(self) -> list[CanFrame]:
-        return [_FORCE, _MOTOR] if self.k % EVERY == 0 else [_FORCE]
+        return [_FORCE, _MOTOR] if self.k % REQUEST_EVERY == 0 else [_FORCE]
 
     def start(self) -> list[CanFrame]:
         return self._sensors()
@@ -81,11 +80,11 @@ class NullEcu(_NullNode):
 
     def on_frame(self, frame: CanFrame) -> list[CanFrame]:
         self._have.add(frame.arbitration_id)
-        due = {ID_FORCE, ID_MOTOR, ID_REQUEST} if self.k % EVERY == 0 else {ID_FORCE}
+        due = {ID_FORCE, ID_MOTOR, ID_REQUEST} if self.k % REQUEST_EVERY == 0 else {ID_FORCE}
         if not due <= self._have:
             return []
         self._have = set()
-        out = [_VOLTAGE, _STATUS] if self.k % EVERY == 0 else [_VOLTAGE]
+        out = [_VOLTAGE, _STATUS] if self.k % REQUEST_EVERY == 0 else [_VOLTAGE]
         self.k += 1
         return out
 
@@ -110,7 +109,7 @@ class NullVcu(_NullNode):
         if frame.arbitration_id != ID_MOTOR:
             return []
         self.motor_frames += 1
-        self.k = (self.motor_frames - 1) * EVERY  # MotorState comes in cycles 0, 10, ...
+        self.k = (self.motor_frames - 1) * REQUEST_EVERY  # MotorState comes in cycles 0, 10, ...
         if not 0 < self.k < self.cycles:
             return []
         self.requests_sent += 1

@@ -163,5 +163,5 @@ def test_the_nodes_agree_with_the_dbc_on_which_cycles_carry_the_10_ms_frames():
     every = {name: round(contract.frame(name).cycle_time_ms * 1e-3 / PERIOD_S)
              for name in ("CORNER_MotorState", "VCU_BrakeRequest", "ECU_Status")}
     assert set(every.values()) == {10}
-    assert vcu.REQUEST_EVERY == ecu.INPUT_EVERY == null.EVERY == 10
+    assert vcu.REQUEST_EVERY == ecu.INPUT_EVERY == null.REQUEST_EVERY == 10
     assert CornerComConfig().motor_state_period_cycles == 10
