@@ -72,16 +72,14 @@ def measure(variant: str, cycles: int, rt_priority: int) -> dict:
 
 def _run(variant: str, cycles: int, scheduler: str, steps: int, schedstat: int,
          writer: socket.socket | None) -> dict:
-    from hil.benchmarks._timer_baseline import fixed_work
-    from hil.clock import RealtimeClock, without_gc_pauses
-    from hil.cycle_diagnosis import CycleDiagnosis, diagnosed_sleep_then_spin
+    from hil.benchmarks._timer_baseline import fixed_work, run_diagnosed
+    from hil.cycle_diagnosis import CycleDiagnosis
 
     record = b"x" * 24
     # the work's CPU per cycle as the nodes' summaries count it (no run-queue readings)
     diagnosis = CycleDiagnosis(3e-4, time.perf_counter, time.thread_time)
 
-    def work(_cycle: int) -> None:
-        diagnosis.work_started()
+    def work() -> None:
         fixed_work(steps)
         if variant == "syscalls":
             for _ in range(4):
@@ -90,15 +88,8 @@ def _run(variant: str, cycles: int, scheduler: str, steps: int, schedstat: int,
         elif variant == "wakeups":
             for _ in range(3):
                 writer.send(record)  # type: ignore[union-attr]
-        diagnosis.work_ended()
 
-    clock = RealtimeClock(1e-3, wait=diagnosed_sleep_then_spin(diagnosis), skip_missed=True)
-    with without_gc_pauses():
-        clock.start(time.perf_counter() + 0.01)
-        diagnosis.begin()
-        while clock.cycle < cycles:
-            clock.run_cycle(work)
-            diagnosis.after_cycle(clock)
+    clock = run_diagnosed(cycles, diagnosis, work)
     return {"variant": variant, "scheduler": scheduler, "steps": steps,
             "overruns": clock.stats.overruns, **diagnosis.summary()}
 

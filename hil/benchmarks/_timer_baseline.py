@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 
 from hil.cli import OneLineErrorParser
 from hil.clock import RealtimeClock, RunQueueWait, request_fifo_priority, without_gc_pauses
@@ -58,30 +59,38 @@ def calibrate(work_s: float) -> int:
     return steps
 
 
+def run_diagnosed(cycles: int, diagnosis: CycleDiagnosis, body: Callable[[], object],
+                  period_s: float = 1e-3) -> RealtimeClock:
+    """Run ``body`` as the work of ``cycles`` cycles of a 1 kHz task on ``diagnosis``'s
+    clock and waiter (hil.cycle_diagnosis), with the realtime nodes' garbage-collector
+    settings; returns the clock (its stats and missed releases)."""
+
+    def work(_cycle: int) -> None:
+        diagnosis.work_started()
+        body()
+        diagnosis.work_ended()
+
+    clock = RealtimeClock(period_s, now=diagnosis.now, wait=diagnosed_sleep_then_spin(diagnosis),
+                          skip_missed=True)
+    with without_gc_pauses():
+        clock.start(diagnosis.now() + 0.01)
+        diagnosis.begin()
+        while clock.cycle < cycles:
+            clock.run_cycle(work)
+            diagnosis.after_cycle(clock)
+    return clock
+
+
 def measure(cycles: int, rt_priority: int, spin_s: float, work_s: float = 0.0,
             period_s: float = 1e-3) -> dict:
     """``cycles`` cycles of the control task; its timing summary, overrun diagnosis and
     work CPU per cycle (see the module docstring)."""
     scheduler = request_fifo_priority(rt_priority)
     steps = calibrate(work_s)
-    now, cpu_now = time.perf_counter, time.thread_time
     run_queue_wait = RunQueueWait()
-    diagnosis = CycleDiagnosis(spin_s, now, cpu_now, run_queue_wait)
-
-    def work(_cycle: int) -> None:
-        diagnosis.work_started()
-        fixed_work(steps)
-        diagnosis.work_ended()
-
-    clock = RealtimeClock(period_s, now=now, wait=diagnosed_sleep_then_spin(diagnosis),
-                          skip_missed=True)
+    diagnosis = CycleDiagnosis(spin_s, time.perf_counter, time.thread_time, run_queue_wait)
     try:
-        with without_gc_pauses():
-            clock.start(now() + 0.01)
-            diagnosis.begin()
-            while clock.cycle < cycles:
-                clock.run_cycle(work)
-                diagnosis.after_cycle(clock)
+        clock = run_diagnosed(cycles, diagnosis, lambda: fixed_work(steps), period_s)
     finally:
         run_queue_wait.close()
     return {**clock.stats.summary(), "missed_releases": clock.missed_releases,
