@@ -62,7 +62,7 @@ Reasons for the safety-monitor values:
   actuator. Worst-case latency from the corner's trip to FAULT: 20 cycles (second
   report), FAULT on the bus with that cycle's ECU_Status. Only reports received while
   the ECU commanded drive in the previous cycle count: before the first command the
-  corner reports INIT (plant/corner_com.py), which never counts.
+  corner reports INIT (firmware_model/corner_com.py), which never counts.
 * ``force_gradient_max_n_per_cycle = 1500``: the plant (plant/data/emb_default.toml)
   at the voltage limits changes the sampled clamp force by at most +367 N / -521 N
   per 1 ms (measured: +-24 V bang-bang from the air gap up to 49 kN and back, the

@@ -1,12 +1,13 @@
 """The ``emb-hil`` command line.
 
-Subcommands are the modules of :mod:`hil.commands` (see :mod:`hil.registry`).
+Subcommands are the modules of :mod:`hil.commands` and those of the entry point group
+``emb_hil.commands`` (``emb-hil bench`` comes from there; see :mod:`hil.registry`).
 Invariants owned here, for every subcommand:
 
 * bad input (:class:`firmware_model.errors.InputError`, a wrong flag, an unreadable
   file) prints one line ``emb-hil: error: ...`` on stderr and exits 2, no traceback;
 * Ctrl-C exits 130, SIGTERM 143 (when the command turned it into
-  :class:`hil.supervisor.Interrupted`), after the command's own cleanup ran (commands
+  :class:`hil.process.supervisor.Interrupted`), after the command's own cleanup ran (commands
   close their logs in ``finally`` blocks / context managers);
 * a closed stdout (``emb-hil ... | head``) ends the command quietly;
 * the command's return value is the exit code.
@@ -21,6 +22,9 @@ from collections.abc import Sequence
 
 from firmware_model.errors import InputError
 from hil.registry import add_subcommands
+
+
+COMMAND_ENTRY_POINTS = "emb_hil.commands"
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -39,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
             "multi-process runs over python-can, logging, replay and fault injection."
         ),
     )
-    add_subcommands(parser, "hil.commands", "command")
+    add_subcommands(parser, "hil.commands", "command", COMMAND_ENTRY_POINTS)
     return parser
 
 

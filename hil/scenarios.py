@@ -5,7 +5,7 @@ Each scenario is a frozen dataclass with ``name``, ``description``, ``duration_s
 for every real ``t_s``; 0 before the command starts). The VCU samples it every 10 ms
 and rounds it to the CAN signal (1 N); see docs/architecture.md, cycle semantics.
 
-Two more fields feed the metrics (:mod:`hil.metrics`): ``start_s``, when the command
+Two more fields feed the metrics (:mod:`hil.sim.metrics`): ``start_s``, when the command
 first leaves 0, and ``settle_from_s``, the time of its last change of shape (the step,
 the end of the ramp, the release); settling is measured from there.
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from firmware_model.com_contract import CONTRACT_FRAMES, DEFAULT_DBC_PATH, load_contract
 from firmware_model.e2e import undetected_corruptions
 from firmware_model.errors import InputError
-from hil.busload import LOAD_LIMIT, bus_load
+from hil.bus.load import LOAD_LIMIT, bus_load
 
 NAME = "dbc"
 HELP = "the CAN contract: per-frame bus load (worst-case stuffing) and E2E checks"

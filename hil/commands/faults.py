@@ -10,10 +10,10 @@ from pathlib import Path
 
 from firmware_model.com_contract import CONTRACT_FRAMES, load_contract
 from firmware_model.errors import InputError
-from hil.bus import DEFAULT_INTERFACE, MANAGED_INTERFACES
-from hil.fault_spec import __doc__ as SPEC_DOC
-from hil.fault_report import RUN_CYCLES, markdown_table, run_all, run_experiment
-from hil.reliability import (
+from hil.bus.selection import DEFAULT_INTERFACE, MANAGED_INTERFACES
+from hil.faults.spec import __doc__ as SPEC_DOC
+from hil.reliability.report import RUN_CYCLES, markdown_table, run_all, run_experiment
+from hil.reliability.e2e_coverage import (
     contract_bit_errors,
     e2e_config,
     random_corruption,
@@ -24,7 +24,7 @@ NAME = "faults"
 HELP = "fault injection: measured detection/reaction cycles and E2E detection statistics"
 DESCRIPTION = (
     "Inject bus faults into the closed loop (real EcuTask, CornerCom and plant, frames\n"
-    "through python-can virtual buses wrapped by hil.faults.FaultInjectingBus, simulated\n"
+    "through python-can virtual buses wrapped by hil.faults.injector.FaultInjectingBus, simulated\n"
     "time) and measure the cycles from injection to detection, safe state and report.\n\n"
     "  loop   --fault SPEC        one fault, one line of the reliability table\n"
     "  e2e                        exhaustive 1/2/3-bit and random corruption of every frame\n"
@@ -96,7 +96,7 @@ def _loop(args: argparse.Namespace) -> int:
     if args.json is not None:
         args.json.write_text(json.dumps(row, indent=1, default=str) + "\n")
     if args.plot is not None:
-        from hil.fault_plot import plot_fault_run
+        from hil.plots.faults import plot_fault_run
 
         plot_fault_run(reaction, trace, nominal, args.plot)
     return 0
@@ -108,11 +108,11 @@ def _load(args: argparse.Namespace) -> int:
     import subprocess
     import tempfile
 
-    from hil.bus import BusSpec, close_bus, id_filters, open_bus
-    from hil.managed_bus import start_managed_bus
-    from hil.busload import bus_load
-    from hil.fault_load import Babbler, frames_per_ms_for_load
-    from hil.supervisor import Supervisor
+    from hil.bus.selection import BusSpec, close_bus, id_filters, open_bus
+    from hil.bus.managed import start_managed_bus
+    from hil.bus.load import bus_load
+    from hil.faults.babbler import Babbler, frames_per_ms_for_load
+    from hil.process.supervisor import Supervisor
 
     if not 0 <= args.load_factor <= 10:
         raise InputError(f"--load-factor {args.load_factor}: must be 0..10")
@@ -126,7 +126,7 @@ def _load(args: argparse.Namespace) -> int:
         stack.callback(server.stop)  # also when the flood bus cannot open
         if args.mode == "realtime" and server.child is not None:
             # as `emb-hil run` does for the server it owns: the relay above the nodes (50)
-            from hil.clock import request_fifo_priority
+            from hil.timing.clock import request_fifo_priority
 
             request_fifo_priority(60, server.child.pid)
         flood_bus = open_bus(server.spec(), can_filters=id_filters([0x7FF]))

@@ -13,7 +13,7 @@ from firmware_model.fuzzy_design import load_design
 from firmware_model.fuzzy_fixed import FixedFuzzyController, quantity_formats
 from firmware_model.fuzzy_tables import reference_lsb
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
-from hil.closed_loop import ForceErrorCycle, run_closed_loop
+from hil.sim.closed_loop import ForceErrorCycle, run_closed_loop
 from hil.scenarios import SCENARIOS, get_scenario
 from plant.corner import BrakeCorner
 from plant.params import load_params

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
         print(f"  wrote {args.json}")
     if args.plot:
-        from hil.plot_openloop import plot_openloop
+        from hil.plots.open_loop import plot_openloop
         label = args.params or "plant/data/emb_default.toml"
         plot_openloop(result, args.plot, params_label=label, gap_m=params.pad_gap_m)
         print(f"  wrote {args.plot}")

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from firmware_model.errors import InputError
-from hil.bus import add_bus_arguments
+from hil.bus.selection import add_bus_arguments
 
 NAME = "replay"
 HELP = "replay a CAN log into a fresh ECU or plant (and compare), or onto a bus"
@@ -104,8 +104,8 @@ def _write_json(path: str | None, doc: dict) -> None:
 
 
 def _run_ecu(args: argparse.Namespace) -> int:
-    from hil.logread import read_log
-    from hil.replay_ecu import replay_into_ecu
+    from hil.logs.reader import read_log
+    from hil.replay.ecu import replay_into_ecu
 
     log = read_log(args.log)
     report = replay_into_ecu(log, tables_path=args.tables, dbc_path=args.dbc,
@@ -115,8 +115,8 @@ def _run_ecu(args: argparse.Namespace) -> int:
 
 
 def _run_plant(args: argparse.Namespace) -> int:
-    from hil.logread import read_log
-    from hil.replay_plant import parse_tolerances, replay_into_plant
+    from hil.logs.reader import read_log
+    from hil.replay.plant import parse_tolerances, replay_into_plant
 
     tolerances = parse_tolerances(args.tolerance)
     log = read_log(args.log)
@@ -138,18 +138,18 @@ def _finish_resim(args: argparse.Namespace, report) -> int:  # type: ignore[no-u
     _print(report.format_text())
     _write_json(args.json, report.to_dict())
     if args.plot:
-        from hil.replay_report import plot_report
+        from hil.replay.report import plot_report
 
         plot_report(report, args.plot)
     return report.exit_code
 
 
 def _run_bus(args: argparse.Namespace) -> int:
-    from hil.bus import close_bus, open_bus, spec_from_args
-    from hil.managed_bus import start_managed_bus
-    from hil.logread import read_log
-    from hil.replay_bus import play, plot_timing
-    from hil.supervisor import Supervisor, raise_on_signals
+    from hil.bus.selection import close_bus, open_bus, spec_from_args
+    from hil.bus.managed import start_managed_bus
+    from hil.logs.reader import read_log
+    from hil.replay.bus import play, plot_timing
+    from hil.process.supervisor import Supervisor, raise_on_signals
 
     if not args.speed > 0:
         raise InputError(f"--speed {args.speed}: must be > 0")

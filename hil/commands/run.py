@@ -7,13 +7,13 @@ import sys
 from pathlib import Path
 
 from firmware_model.errors import InputError
-from hil.bus import add_bus_arguments, spec_from_args
-from hil.canlog import log_format
+from hil.bus.selection import add_bus_arguments, spec_from_args
+from hil.logs.writer import log_format
 from hil.nodes.base import MODES
 from hil.nodes.factory import add_node_arguments, options_from_args
-from hil.placement import add_placement_argument
-from hil.run import RunConfig, run_hil
-from hil.run_summary import build_summary, plot, terminal_lines, write_json
+from hil.timing.placement import add_placement_argument
+from hil.run.loop import RunConfig, run_hil
+from hil.run.summary import build_summary, plot, terminal_lines, write_json
 
 NAME = "run"
 HELP = "run a scenario with plant, ECU and VCU as separate processes over CAN"
@@ -23,7 +23,7 @@ Run a scenario hardware-in-the-loop style: the brake corner (plant), the ECU
 scenario) run as three OS processes and talk only through the CAN frames of
 dbc/emb.dbc. This process records every frame (--log) and writes a summary (--json).
 
-Default bus: emb-mesh (hil/meshbus.py), unix sockets between the processes, no
+Default bus: emb-mesh (hil/bus/mesh.py), unix sockets between the processes, no
 server; this command makes a private directory for it and removes it at the end
 (--channel DIR joins a given one). --bus remote: a python-can-remote server on
 python-can's virtual interface, bound to 127.0.0.1 on a free port, started and
@@ -34,7 +34,7 @@ files, --can-config), puts them on that bus.
 
 Modes: lockstep (paced by frames, deterministic, faster than real time) and
 realtime (wall clock, ECU task at 1 kHz; the summary gives jitter and overruns).
-Faults: --fault SPEC (repeatable; grammar in hil/fault_spec.py, docs/reliability.md)
+Faults: --fault SPEC (repeatable; grammar in hil/faults/spec.py, docs/reliability.md)
 wraps every node's bus in a seeded fault injector (drop, delay, flip, counter,
 babble, stuck); the summary's "faults" section says what was injected and how the
 ECU reacted (cycles to FAULT, 0 V, ECU_Status, recovery). Frame loss needs

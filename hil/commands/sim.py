@@ -6,9 +6,9 @@ import argparse
 import json
 import sys
 
-from hil.closed_loop import (CONTROLLERS, DEFAULT_RATE_HZ, make_controller, run_closed_loop,
+from hil.sim.closed_loop import (CONTROLLERS, DEFAULT_RATE_HZ, make_controller, run_closed_loop,
                              write_trajectory_json)
-from hil.metrics import tracking_metrics
+from hil.sim.metrics import tracking_metrics
 from hil.scenarios import SCENARIOS, get_scenario
 from plant.corner import BrakeCorner
 from plant.params import load_params
@@ -21,7 +21,7 @@ DESCRIPTION = (
     "command sampled every 10 ms (1 N), the controller maps the raw force error to the\n"
     "raw voltage (0.01 V) and the plant integrates with that voltage held.\n"
     f"Scenarios: {', '.join(SCENARIOS)}. Controllers: {', '.join(CONTROLLERS)}.\n"
-    "Prints the metrics (hil/metrics.py) as JSON; --json also stores the trajectory,\n"
+    "Prints the metrics (hil/sim/metrics.py) as JSON; --json also stores the trajectory,\n"
     "--plot draws the paper's Figs. 7-9 (force, spindle position, motor speed) + voltage."
 )
 
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_trajectory_json(result, metrics, args.json)
     if args.plot:
-        from hil.plot_closedloop import plot_closed_loop
+        from hil.plots.closed_loop import plot_closed_loop
 
         plot_closed_loop(result, args.plot, metrics)
     return 0

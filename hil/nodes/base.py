@@ -12,10 +12,10 @@ values only and knows no bus and no clock:
 constructor filters from ``node.rx_ids``; standard 11-bit frames; per-identifier
 sent/received counts; the stop flag is checked at least every ``poll_s``; every
 loop is bounded in wall time (``max_wall_s``); a bus whose transport is gone raises
-:class:`BusLost`; realtime cycles are paced by :class:`hil.clock.RealtimeClock`
+:class:`BusLost`; realtime cycles are paced by :class:`hil.timing.clock.RealtimeClock`
 (the waiting time is spent draining the bus). ``spin_s`` is how long the runner
 busy-polls the bus before it blocks: in realtime before each release, in lockstep for
-the next frame (a node with a CPU of its own, hil.placement ``split``).
+the next frame (a node with a CPU of its own, hil.timing.placement ``split``).
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ import can
 
 from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
-from hil.bus import BUS_GONE_ERRORS
-from hil.clock import RealtimeClock, RunQueueWait, without_gc_pauses
-from hil.cycle_diagnosis import CycleDiagnosis
+from hil.bus.selection import BUS_GONE_ERRORS
+from hil.timing.clock import RealtimeClock, RunQueueWait, without_gc_pauses
+from hil.timing.diagnosis import CycleDiagnosis
 
 MODES = ("lockstep", "realtime")
 _Received = TypeVar("_Received")
@@ -205,7 +205,7 @@ class NodeRunner:
 
     @property
     def overrun_causes(self) -> list[dict]:
-        """The first OVERRUN_LOG realtime overruns, diagnosed (hil.cycle_diagnosis)."""
+        """The first OVERRUN_LOG realtime overruns, diagnosed (hil.timing.diagnosis)."""
         return self.diagnosis.causes
 
     def run_realtime(self, t0_s: float | None = None) -> None:
@@ -257,7 +257,7 @@ class NodeRunner:
         }
         if callable(getattr(self.bus, "fault_stats", None)):
             # the node's bus is a fault-injecting wrapper (--fault): what it did
-            from hil.nodes.factory import fault_report
+            from hil.faults.summary import fault_report
 
             out["faults"] = fault_report(self.bus, self.t0_s)
         if self.clock is not None:

@@ -1,5 +1,5 @@
 """The brake-corner node: :class:`plant.corner.BrakeCorner` behind
-:class:`plant.corner_com.CornerCom`.
+:class:`firmware_model.corner_com.CornerCom`.
 
 * lockstep (architecture.md, cycle semantics): ``start`` sends the sensor frames of
   cycle 0 (t = 0); each ECU_VoltageCmd of cycle k is checked by the corner COM
@@ -20,7 +20,7 @@ from firmware_model.frames import CanFrame
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_VOLTAGE
 from plant.corner import BrakeCorner
-from plant.corner_com import CornerCom
+from firmware_model.corner_com import CornerCom
 from plant.params import load_params
 
 

@@ -21,7 +21,7 @@ from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, 
 from firmware_model.ecu import EcuTask
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
-from firmware_model.stiffness_table import table_for_params
+from plant.calibration import table_for_params
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
 

@@ -5,9 +5,9 @@ corner), ``ecu`` (EcuTask with the fixed-point fuzzy controller) or ``vcu`` (the
 scenario). :class:`NodeOptions` travels to child processes as flags
 (:meth:`NodeOptions.to_argv` / :func:`options_from_args`).
 
-Fault injection (``--fault SPEC``, repeatable; grammar in :mod:`hil.fault_spec`,
+Fault injection (``--fault SPEC``, repeatable; grammar in :mod:`hil.faults.spec`,
 docs/reliability.md): every node wraps its own bus in a
-:class:`hil.faults.FaultInjectingBus` with the whole plan (:func:`wrap_node_bus`), so a
+:class:`hil.faults.injector.FaultInjectingBus` with the whole plan (:func:`wrap_node_bus`), so a
 ``dir=tx`` fault acts on the frames a node sends (only the sender of a frame id ever
 matches it), a ``dir=rx`` fault on the frames a node receives. Each role draws from its
 own seeded stream (:data:`ROLE_SALT`). Lockstep is paced by frames and assumes lossless
@@ -19,10 +19,11 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 
 from firmware_model.errors import InputError
-from hil.fault_spec import FaultPlan, FaultSpec, parse_fault_spec
+from hil.faults.spec import ROLE_SALT, FaultPlan, FaultSpec, parse_fault_spec
 from hil.scenarios import get_scenario
 
 PERIOD_S = 1e-3  # the ECU task period T (architecture.md)
@@ -45,7 +46,7 @@ class NodeOptions:
     spin_s: float = 3e-4
     max_wall_s: float = 3600.0
     rt_priority: int = 0  # SCHED_FIFO priority of the nodes and the server (0 = normal)
-    faults: tuple[str, ...] = ()  # --fault SPEC texts (hil.fault_spec); () = no faults
+    faults: tuple[str, ...] = ()  # --fault SPEC texts (hil.faults.spec); () = no faults
 
     def __post_init__(self) -> None:
         get_scenario(self.scenario)  # InputError for an unknown name
@@ -104,7 +105,7 @@ def add_node_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
                         help="inject bus faults (repeatable), e.g. "
                         "'seed=7; drop@CORNER_ClampForce:start=150,count=5'; kinds drop, delay, "
-                        "flip, counter, babble, stuck; grammar: hil/fault_spec.py, "
+                        "flip, counter, babble, stuck; grammar: hil/faults/spec.py, "
                         "docs/reliability.md (`emb-hil faults loop --help`). Every node wraps its "
                         "bus with the plan; lockstep rejects frame loss (use --mode realtime)")
 
@@ -125,10 +126,6 @@ def options_from_args(args: argparse.Namespace) -> NodeOptions:
         faults=tuple(getattr(args, "fault", None) or ()),
     )
 
-
-#: per role: the salt of its fault streams (the values of hil.fault_loop.NODE_SALT, so a
-#: SPEC draws the same decisions in `emb-hil faults loop` and in `emb-hil run`)
-ROLE_SALT: dict[str, int] = {"plant": 1, "ecu": 2, "vcu": 3, "echo": 4}
 
 #: frames a lockstep node waits for before its next step (docs/architecture.md, cycle
 #: semantics): the ECU for ClampForce (+ MotorState, BrakeRequest every 10th cycle), the
@@ -178,63 +175,17 @@ def wrap_node_bus(bus, options: NodeOptions, role: str,  # noqa: ANN001, ANN201 
     only as the clock of a lockstep run (its ``clock_ids``; the node is not their
     receiver in the DBC). No receive fault touches them, in either mode: they pass
     untouched, count in no fault's frame index or window and use none of its random
-    draws (hil.faults.FaultInjectingBus ``rx_exempt``).
+    draws (hil.faults.injector.FaultInjectingBus ``rx_exempt``).
     """
     plan = options.fault_plan
     if plan is None:
         return bus
     import time
 
-    from hil.faults import FaultInjectingBus
+    from hil.faults.injector import FaultInjectingBus
 
     return FaultInjectingBus(bus, plan, salt=ROLE_SALT.get(role, 0), clock=time.perf_counter,
                              rx_exempt=clock_ids)
-
-
-def _frame_period_cycles(arbitration_id: int) -> int:
-    return 1 if arbitration_id in (0x0A0, 0x0B0) else 10
-
-
-def fault_report(bus, t0_s: float | None) -> dict | None:  # noqa: ANN001
-    """What a node's fault wrapper did: per fault its stats (hil.faults), the first and
-    last affected frame (index among the fault's matching frames, identifier, time after
-    ``t0_s`` in ms) and, for a fault on one 1 ms / 10 ms frame, the cycle of its first
-    affected frame (k-th ClampForce / VoltageCmd = cycle k, k-th 10 ms frame = 10 k).
-    None when ``bus`` injects nothing."""
-    stats_fn = getattr(bus, "fault_stats", None)
-    if not callable(stats_fn):
-        return None
-    plan: FaultPlan = bus.plan
-    order = [i for i, f in enumerate(plan.faults) if f.direction == "tx"]
-    order += [i for i, f in enumerate(plan.faults) if f.direction == "rx"]
-    events = bus.events
-    faults = []
-    for index, st in zip(order, stats_fn()):
-        entry = dict(st)
-        mine = [e for e in events if e.fault_index == index]
-        actions: dict[str, int] = {}
-        for e in mine:
-            actions[e.action] = actions.get(e.action, 0) + 1
-        entry["actions"] = actions
-        for key, ev in (("first", mine[0] if mine else None), ("last", mine[-1] if mine else None)):
-            if ev is None:
-                entry[key] = None
-                continue
-            spec = plan.faults[index]
-            entry[key] = {
-                "frame_index": ev.frame_index,
-                "arbitration_id": f"0x{ev.arbitration_id:03X}",
-                "t_ms": None if t0_s is None else round((ev.time_s - t0_s) * 1e3, 3),
-                "cycle": (ev.frame_index * _frame_period_cycles(ev.arbitration_id)
-                          if len(spec.frame_ids) == 1 else None),
-            }
-        faults.append(entry)
-    return {
-        "plan": plan.describe(),
-        "seed": plan.seed,
-        "faults": faults,
-        "events": bus.tx_engine.event_count + bus.rx_engine.event_count,
-    }
 
 
 def make_plant(options: NodeOptions):  # noqa: ANN201 - see hil.nodes.corner
@@ -255,27 +206,32 @@ def make_vcu(options: NodeOptions):  # noqa: ANN201 - see hil.nodes.vcu
     return VcuNode(get_scenario(options.scenario), options.cycles, options.period_s)
 
 
-def make_echo(_options: NodeOptions):  # noqa: ANN201 - see hil.nodes.echo
-    from hil.nodes.echo import EchoNode
+#: the product's nodes; benchmark nodes plug in by entry point (group NODE_ENTRY_POINTS)
+BUILTIN_NODES: dict[str, Callable[[NodeOptions], object]] = {
+    "plant": make_plant,
+    "ecu": make_ecu,
+    "vcu": make_vcu,
+}
+NODE_ENTRY_POINTS = "emb_hil.nodes"
 
-    return EchoNode()
+
+def _plugin_nodes() -> dict[str, Callable[[NodeOptions], object]]:
+    """Node factories of installed plugins: entry points ``name = module:factory`` in the
+    group ``emb_hil.nodes``; a plugin cannot replace a built-in node."""
+    found: dict[str, Callable[[NodeOptions], object]] = {}
+    for ep in entry_points(group=NODE_ENTRY_POINTS):
+        if ep.name in BUILTIN_NODES:
+            raise RuntimeError(f"entry point {ep.value}: node {ep.name!r} is built in")
+        found[ep.name] = _lazy(ep)
+    return found
 
 
-def _make_null(role: str) -> Callable[[NodeOptions], object]:
-    def make(options: NodeOptions) -> object:  # see hil.nodes.null
-        from hil.nodes import null
-
-        cls = {"plant": null.NullCorner, "ecu": null.NullEcu, "vcu": null.NullVcu}[role]
-        return cls(options.cycles)
+def _lazy(ep: EntryPoint) -> Callable[[NodeOptions], object]:
+    def make(options: NodeOptions) -> object:
+        return ep.load()(options)
 
     return make
 
 
-NODE_FACTORIES: dict[str, Callable[[NodeOptions], object]] = {
-    "plant": make_plant,
-    "ecu": make_ecu,
-    "vcu": make_vcu,
-    "echo": make_echo,  # bus round-trip baseline (benchmark)
-    # the loop's frames with no work (benchmark: the harness's floor)
-    **{f"null-{role}": _make_null(role) for role in ("plant", "ecu", "vcu")},
-}
+#: role name -> factory(options) -> node logic (built-in nodes, then plugins')
+NODE_FACTORIES: dict[str, Callable[[NodeOptions], object]] = {**BUILTIN_NODES, **_plugin_nodes()}

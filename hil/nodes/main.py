@@ -28,10 +28,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from firmware_model.errors import InputError
-from hil.bus import add_bus_arguments, close_bus, id_filters, open_bus, spec_from_args
-from hil.clock import request_fifo_priority
+from hil.bus.selection import add_bus_arguments, close_bus, id_filters, open_bus, spec_from_args
+from hil.timing.clock import request_fifo_priority
 from hil.nodes.base import MODES, BusLost, NodeRunner
-from hil.placement import parse_cpus, pin_self
+from hil.timing.placement import parse_cpus, pin_self
 from hil.nodes.factory import (
     NODE_FACTORIES,
     NodeOptions,
@@ -63,10 +63,10 @@ def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) ->
     parser.add_argument("--lockstep-spin", type=float, default=0.0, metavar="S",
                         help="lockstep: busy-poll this long for the next frame before blocking "
                         f"(s, 0..{MAX_LOCKSTEP_SPIN_S}; default 0; `emb-hil run` sets it for a "
-                        "corner and an ECU on CPUs of their own, hil/placement.py)")
+                        "corner and an ECU on CPUs of their own, hil/timing/placement.py)")
     parser.add_argument("--cpus", default=None, metavar="LIST",
                         help="run on these CPUs only, e.g. 0 or 1,2 (default: any; "
-                        "`emb-hil run` places its nodes itself, see hil/placement.py)")
+                        "`emb-hil run` places its nodes itself, see hil/timing/placement.py)")
 
 
 def _wait_go(go_file: Path, stop: threading.Event, timeout_s: float) -> float | None:

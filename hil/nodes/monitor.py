@@ -76,7 +76,7 @@ class Trajectory:
     force_raw: list[int] = field(default_factory=list)
     request_raw: list[int] = field(default_factory=list)
     # ECU_VoltageCmd k's timestamp as the recorder's bus gave it (s; emb-mesh: its send
-    # time), so the differences are the cycles' durations (hil.cycle_anatomy)
+    # time), so the differences are the cycles' durations (bench._cycle_anatomy)
     voltage_stamp_s: list[float] = field(default_factory=list)
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from firmware_model.com_contract import DEFAULT_DBC_PATH, load_contract
-from hil.busload import bus_load, frame_bits
+from hil.bus.load import bus_load, frame_bits
 from hil.cli import main
 
 EMB_HIL = Path(sys.executable).with_name("emb-hil")

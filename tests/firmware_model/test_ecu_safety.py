@@ -12,7 +12,7 @@ from firmware_model.ecu import EcuTask
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.frames import CanFrame
 from firmware_model.stiffness_table import default_table
-from plant.corner_com import CornerCom
+from firmware_model.corner_com import CornerCom
 
 DB = cantools.database.load_file(DEFAULT_DBC_PATH, strict=True)
 CONTRACT = load_contract()

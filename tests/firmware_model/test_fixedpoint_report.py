@@ -9,7 +9,7 @@ import pytest
 
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from hil.cli import main
-from hil.closed_loop import ForceErrorCycle, run_closed_loop
+from hil.sim.closed_loop import ForceErrorCycle, run_closed_loop
 from hil.scenarios import get_scenario
 
 

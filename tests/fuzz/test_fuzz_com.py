@@ -20,7 +20,7 @@ from firmware_model.com_contract import (
 )
 from firmware_model.e2e import E2EStatus
 from firmware_model.frames import CanFrame
-from hil.reliability import realistic_frames
+from hil.reliability.e2e_coverage import realistic_frames
 
 FUZZ = settings(max_examples=1000, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])

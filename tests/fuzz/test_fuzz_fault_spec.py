@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_model.errors import InputError
-from hil.fault_spec import FRAME_IDS, KIND_KEYS, FaultPlan, parse_fault_spec
+from hil.faults.spec import FRAME_IDS, KIND_KEYS, FaultPlan, parse_fault_spec
 
 FUZZ = settings(max_examples=1000, deadline=None, derandomize=True)
 

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_model.errors import InputError
-from hil.logread import LOG_FORMATS, CanLog, read_log
+from hil.logs.reader import LOG_FORMATS, CanLog, read_log
 
 FUZZ = settings(
     max_examples=500,

@@ -1,1 +1,0 @@
-"""`emb-hil bench` targets, one module each (discovered by :mod:`hil.commands.bench`)."""
