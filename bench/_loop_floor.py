@@ -16,14 +16,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from hil.bus.selection import BusSpec, close_bus, open_bus
 from bench._cycle_anatomy import cycle_anatomy
+from hil.bus.selection import BusSpec, close_bus, open_bus
 from hil.nodes.factory import NodeOptions
-from hil.run.hosts import ProcessNodes
 from hil.nodes.monitor import ID_VOLTAGE, BusMonitor
-from hil.timing.placement import MONITOR, Plan, lockstep_spin, pinned, recorder_nap
-from hil.run.loop import recorder_recv
 from hil.process.supervisor import Supervisor
+from hil.run.hosts import ProcessNodes
+from hil.run.loop import recorder_recv
+from hil.timing.placement import MONITOR, Plan, lockstep_spin, pinned, recorder_nap
 
 LIMIT_S = 120.0  # wall time a floor loop may take at most
 CHECK_EVERY_S = 0.1

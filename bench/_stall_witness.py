@@ -4,12 +4,11 @@
 itself to CPU ``N``, asks for SCHED_FIFO ``P`` (the bench uses the nodes' priority + 10,
 so no node can hold it off) and wakes on a ``--period`` grid (default 0.4871 ms: not a
 divisor of the nodes' 1 ms, so the two grids do not stay in phase), doing nothing else.
-It is not free: 19-31 us of CPU per wake-up (4-6 % of a CPU, two measurements on this
-project's VM), and with witnesses running the bare 1 kHz timer overran more: 0 and 0
-overruns in 30 s with them off, 3 and 31 with them on (four alternating runs, 00:10
-UTC). So a witness shows that and when the machine stalls a top-priority task, but the
-overruns it accounts for may be partly its own doing; `bench hil` runs it only with
-``--witness``. A wake-up later than
+It is not free: every wake-up costs CPU, and a task watched by witnesses, even the
+bare 1 kHz timer, can overrun more often than without them (`emb-hil bench hil` with
+and without ``--witness`` shows the difference). So a witness shows that and when the
+machine stalls a top-priority task, but the overruns it accounts for may be partly its
+own doing; `bench hil` runs it only with ``--witness``. A wake-up later than
 ``--threshold`` (default 0.3 ms) means that CPU could not run even the machine's
 highest-priority task: the kernel or the hypervisor (a shared VM's vCPU descheduled by
 its host) held it. Each such stall is printed, as JSON, as ``[start_s, length_s]`` on

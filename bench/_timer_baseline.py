@@ -6,14 +6,15 @@ node (sleep, then busy-wait the last ``S`` seconds), the same SCHED_FIFO request
 same garbage-collector settings and the same overrun diagnosis
 (:class:`hil.timing.diagnosis.CycleDiagnosis`), for ``N`` cycles, and prints its timing
 summary as JSON. Each cycle's work is :func:`fixed_work`: a pure-Python computation of
-a fixed number of steps, calibrated before the run to take about ``W`` s of CPU here
-(``W`` = 0: no work, the bare timer of earlier runs, now with the diagnosis's readings).
+a fixed number of steps, calibrated before the run to take about ``W`` s of CPU on this
+thread (``W`` = 0: no work, the bare timer, still with the diagnosis's readings).
 The computation makes no system call and touches no bus (the diagnosis reads the
 thread's CPU clock and run-queue wait around it, as in a node), so whatever this task
 shows, late wake-ups, or its fixed work charged far more CPU than it takes, is what the
 machine itself (a shared VM's scheduler, its host, other tenants) does to a 1 ms task in
 that minute; the ECU's figures beside it are the HIL's. The machine's own speed varies
-too: the same calibrated work took 0.047-0.094 ms (p50) from one minute to the next.
+too: the same calibrated work can take a different CPU time from one minute to the next
+(the summary's work CPU per cycle, p50 / p99 / max, shows it).
 """
 
 from __future__ import annotations
@@ -41,11 +42,11 @@ def fixed_work(steps: int) -> int:
 
 
 def calibrate(work_s: float) -> int:
-    """Steps of :func:`fixed_work` that take about ``work_s`` of this thread's CPU here:
-    the fastest of a few trials at the current count (the undisturbed cost: on a shared
-    machine calibrating on the median of 21 trials gave 1245 and 2066 steps in two runs),
-    rescaled, three times over (the first trials also warm the interpreter up); 0 for
-    ``work_s`` <= 0."""
+    """Steps of :func:`fixed_work` that take about ``work_s`` of this thread's CPU:
+    the fastest of ``_CALIBRATION_TRIALS`` trials at the current count (the undisturbed
+    cost; a median would follow the shared machine's momentary load and give a different
+    count from run to run), rescaled, three times over (the first trials also warm the
+    interpreter up); 0 for ``work_s`` <= 0."""
     if work_s <= 0:
         return 0
     steps = _CALIBRATION_STEPS

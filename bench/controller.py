@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds (default 7)")
     parser.add_argument("--inputs", type=int, default=5000,
                         help="inputs per round for the integer step (default 5000; the float "
-                        "reference gets a tenth, it is ~100x slower)")
+                        "reference gets a tenth: it is far slower, the reported speed-up says "
+                        "how much)")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON")
 
 

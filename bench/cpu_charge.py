@@ -1,5 +1,5 @@
-"""Benchmark: how often does this machine charge a fixed computation far more CPU than
-it takes, and do system calls or cross-CPU wake-ups in the work change that?
+"""Benchmark: how often does the machine it runs on charge a fixed computation far more
+CPU than it takes, and do system calls or cross-CPU wake-ups in the work change that?
 
 Usage: python -m bench.cpu_charge [--cycles N] [--rounds R] [--rt-priority P]
 

@@ -28,7 +28,10 @@ from firmware_model.errors import InputError
 from firmware_model.frames import MAX_CLASSIC_DLC, MAX_STANDARD_ID, FrameLayout, SignalLayout
 from firmware_model.scaling import RawScaling
 
-DEFAULT_DBC_PATH = Path(__file__).resolve().parents[1] / "dbc" / "emb.dbc"
+#: The bus contract as package data: ``firmware_model/dbc/emb.dbc`` is a symlink to the
+#: repository's top-level ``dbc/emb.dbc`` (the one real file) and a copy of it in a wheel.
+#: Resolved, so in a checkout or an editable install it names ``dbc/emb.dbc`` itself.
+DEFAULT_DBC_PATH = (Path(__file__).resolve().parent / "dbc" / "emb.dbc").resolve()
 DEFAULT_BAUDRATE = 500_000
 MAX_CYCLE_TIME_MS = 65_535
 
@@ -206,6 +209,25 @@ def load_contract(dbc_path: str | Path | None = None) -> Contract:
     except OSError as err:
         raise InputError(f"{path}: cannot read DBC ({err.strerror or err})") from None
     return _load_cached(str(resolved), resolved.stat().st_mtime_ns)
+
+
+def frame_id(name: str, dbc_path: str | Path | None = None) -> int:
+    """The 11-bit identifier of frame ``name`` in the contract (default DBC)."""
+    return load_contract(dbc_path).frame(name).frame_id
+
+
+def period_cycles(name: str, dbc_path: str | Path | None = None) -> int:
+    """ECU task cycles per period of frame ``name``: its ``GenMsgCycleTime`` over that of
+    ECU_VoltageCmd, which the ECU sends once per task cycle (1 for the 1 ms frames,
+    10 for the 10 ms frames of the default DBC)."""
+    contract = load_contract(dbc_path)
+    task_ms = contract.frame(ECU_VOLTAGE_CMD).cycle_time_ms
+    return max(1, contract.frame(name).cycle_time_ms // task_ms)
+
+
+def frame_ids(dbc_path: str | Path | None = None) -> dict[str, int]:
+    """Frame name -> 11-bit identifier, for every frame of the contract."""
+    return {layout.name: layout.frame_id for layout in load_contract(dbc_path).frames}
 
 
 MAX_DBC_BYTES = 1_000_000

@@ -19,7 +19,7 @@ call's result with its final XOR undone), so chaining two calls equals one call 
 the concatenated bytes.
 
 CRC-8H2F (Hamming distance 4 up to 119 data bits) is the CRC of E2E profile 2, the
-profile this project uses; SAE J1850 is kept for comparison (profile 1) and because
+profile of this bus; SAE J1850 is kept for comparison (profile 1) and because
 the reference check values of both are pinned by tests.
 """
 

@@ -12,12 +12,13 @@ counter uses all 16 values.
 
 Data IDs: the standard indexes a 16-entry DataIDList by the counter. A list whose
 entries differ lets some corruptions of the counter nibble through, because the
-receiver then checks against another Data ID (:func:`undetected_corruptions`; lists
-found by search that pass no 1- or 2-bit error still passed 68..570 of the 3-bit
-patterns per frame). Every frame of this bus therefore uses one Data ID for all 16
-counter values (the CAN ID >> 4, distinct per frame): every corruption of up to 3 bits
-of any frame is detected (checked exhaustively by the tests), and a frame checked with
-another frame's Data ID never passes (a one-byte difference is always detected).
+receiver then checks against another Data ID (:func:`undetected_corruptions` counts
+them for a list: even lists of distinct entries that let no 1- or 2-bit error through
+let 68..570 of the 3-bit patterns per frame through). Every frame of this bus
+therefore uses one Data ID for all 16 counter values (the CAN ID >> 4, distinct per
+frame): every corruption of up to 3 bits of any frame is detected (checked
+exhaustively by the tests), and a frame checked with another frame's Data ID never
+passes (a one-byte difference is always detected).
 
 Check state machine: exactly the standard's E2E_P02Check, with its status names and
 codes. Per call the receiver's ``MaxDeltaCounter`` grows by one (saturating at 15);

@@ -17,8 +17,10 @@ can happen in one cycle):
    force sensor has failed: ``stiffness_fault_checks`` (2) consecutive stiffness
    checks failed. That failure is *latched* until :meth:`EcuTask.reset` (power
    cycle): a sensor confirmed wrong is not trusted again because its value happens to
-   match the model for a moment (measured: a sensor stuck at 5 kN during a 10 kN
-   application otherwise cycles FAULT/ACTIVE as the brake creeps open at 0 V).
+   match the model for a moment (without the latch, a sensor stuck at 5 kN during a
+   10 kN application would cycle FAULT/ACTIVE as the brake creeps open at 0 V;
+   tests/firmware_model/test_ecu_safety.py,
+   ``test_stuck_force_against_a_moving_spindle_faults_at_the_nth_check_and_is_latched``).
    INIT -> FAULT as well when the failure is latched before READY.
 2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive accepted ClampForce
    frames, MotorState healthy, the last reported driver status not WATCHDOG and no

@@ -43,16 +43,18 @@ Reasons for the safety-monitor values:
   1 ms or 10 ms. In realtime mode release jitter puts two legitimate force frames
   into one cycle now and then, and a stall of the machine shorter than the force
   timeout is followed by a catch-up burst of up to 3 frames: both are on the nominal
-  rate over the window and are used (newest wins, E2E checks every frame). Measured
-  on this machine: the reference realtime log can/logs/step-realtime.asc (recorded
-  before the rate check existed) replays identically into the ECU with B = 3 but
-  with 45 of 550 output frames different with B = 1 (rate errors in 23 of its 50
-  status windows); 3 fresh realtime ``step`` runs with B = 3: ACTIVE from cycle 10
-  to the end, 499 of 500 force cycles valid, replays identical (with B = 1: 25, 25
-  and 1 differing frames); one earlier B = 1 run went to FAULT for 20 cycles during
-  a ~2 ms bus stall with catch-up bursts. A babbling node on an input ID (issue 7: ~1 in 500 random frames
-  passed CRC-8 and the counter window) exceeds the rate for good: with 3 extra
-  frames per cycle (4 > 3) not one cycle is used; with 1 or 2 extra frames per
+  rate over the window and are used (newest wins, E2E checks every frame;
+  tests/firmware_model/test_ecu_safety.py,
+  ``test_jitter_and_catch_up_bursts_on_the_nominal_rate_are_used``). A B = 1 check
+  flags those pairs and bursts as rate errors and drops them whole: the reference
+  realtime log can/logs/step-realtime.asc, which replays identically into the ECU with
+  B = 3 (tests/hil/replay/test_replay_ecu.py; ``emb-hil replay
+  can/logs/step-realtime.asc --into ecu --cycle-rule aligned``), would no longer replay
+  identically, and a 2-cycle bus stall followed by its catch-up burst would make 3
+  cycles without a used force frame: FAULT, then the 20-frame recovery run. A babbling
+  node on an input ID (random payloads pass CRC-8 and the counter window about 1 in
+  2048 times; ``emb-hil faults e2e`` measures it) exceeds the rate for good: with 3
+  extra frames per cycle (4 > 3) not one cycle is used; with 1 or 2 extra frames per
   cycle at most the first 2 cycles are used, then none: the channel times out
   (FAULT), the flood never feeds it. ``rx_burst_frames = 1`` gives the strict rule.
 * ``driver_watchdog_fault_frames = 2``: a single MotorState sample (every 10 ms) can
@@ -65,15 +67,15 @@ Reasons for the safety-monitor values:
   corner reports INIT (firmware_model/corner_com.py), which never counts.
 * ``force_gradient_max_n_per_cycle = 1500``: the plant (plant/data/emb_default.toml)
   at the voltage limits changes the sampled clamp force by at most +367 N / -521 N
-  per 1 ms (measured: +-24 V bang-bang from the air gap up to 49 kN and back, the
-  paper's Fig. 4 profile at 20 V (+293/-362) and 24 V (+367/-443), every closed-loop
-  scenario (<= 323 N)); tests/firmware_model/test_plausibility.py re-derives this
-  from the plant. Realtime jitter: two accepted samples ``n`` cycles apart can be
-  ``n + 1`` sample periods apart (a late sample, its successor lost, the next on
-  time), so the bound must cover 521 (n + 1) / n, at most 1042 N for n = 1. 1500 N
-  leaves 44 % on top of that (2.9x the plant's 521 N/ms) for parameter spread and
-  sensor noise; a random value is still rejected with ~94 % probability
-  (3000 N window of the 50 000 N range).
+  per 1 ms (the cases that bound it: +-24 V bang-bang from the air gap up to 49 kN and
+  back, the paper's Fig. 4 profile at 20 V (+293/-362) and 24 V (+367/-443), every
+  closed-loop scenario (<= 323 N)); tests/firmware_model/test_plausibility.py
+  re-derives this bound from the plant. Realtime jitter: two accepted samples ``n``
+  cycles apart can be ``n + 1`` sample periods apart (a late sample, its successor
+  lost, the next on time), so the bound must cover 521 (n + 1) / n, at most 1042 N
+  for n = 1. 1500 N leaves 44 % on top of that (2.9x the plant's 521 N/ms) for
+  parameter spread and sensor noise; a random value is still rejected with ~94 %
+  probability (3000 N window of the 50 000 N range).
 * stiffness check (``firmware_model/stiffness_table.py``, the plant's pad law from
   plant/data/emb_default.toml as an integer table): on the healthy plant the sampled
   force differs from the table at the sampled spindle position by at most 16 N

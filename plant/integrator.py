@@ -28,9 +28,10 @@ RHS) at three operating points that cover its regimes and returns every eigenval
 stricter of the two), applies a safety factor 0.8, and returns the largest
 ``period / n`` (n integer) below that, so the step divides the 1 ms period. The step
 is stability-limited, not accuracy-limited: on Fig. 4 the clamp-force error against
-LSODA (rtol 1e-8) stays at 0.4-1.8e-5 of the peak and the gap events within 1.1 us for
-every n from 86 down to 52 steps per ms. The 0.8 keeps a 20 % margin for states that
-the three linearisation points do not cover and RK4 damps the parasitic gear modes
+LSODA (rtol 1e-8) stays within 2e-5 of the peak and the gap events within 1.1 us for
+every n from 86 down to 52 steps per ms (`emb-hil bench plant` reports the error of the
+chosen step). The 0.8 keeps a 20 % margin for states that the three linearisation
+points do not cover and RK4 damps the parasitic gear modes
 (|R(lambda dt)| = 0.44 per step for the fastest mode) instead of resolving them.
 For the default parameters (``python -m plant.integrator`` prints the table), the
 oscillatory modes are 22.5 kHz (planet spin between the sun and ring meshes),

@@ -49,17 +49,8 @@ import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
+from firmware_model.com_contract import frame_ids
 from firmware_model.errors import InputError
-
-#: frame names of the bus contract (docs/architecture.md) -> 11-bit identifier.
-FRAME_IDS: Mapping[str, int] = {
-    "ECU_VoltageCmd": 0x0A0,
-    "CORNER_ClampForce": 0x0B0,
-    "CORNER_MotorState": 0x0C0,
-    "VCU_BrakeRequest": 0x100,
-    "ECU_Status": 0x180,
-}
-_FRAME_IDS_LOWER = {name.lower(): ident for name, ident in FRAME_IDS.items()}
 
 COMMON_KEYS = ("start", "count", "dir")
 
@@ -154,7 +145,8 @@ def parse_frame_id(token: str, spec: str) -> int:
     tok = token.strip()
     if not tok:
         raise _err(spec, "empty frame id")
-    named = _FRAME_IDS_LOWER.get(tok.lower())
+    known = frame_ids()
+    named = {name.lower(): ident for name, ident in known.items()}.get(tok.lower())
     if named is not None:
         return named
     try:
@@ -163,7 +155,7 @@ def parse_frame_id(token: str, spec: str) -> int:
         raise _err(
             spec,
             f"frame {tok!r} is neither a number nor a frame name "
-            f"(known: {', '.join(FRAME_IDS)})",
+            f"(known: {', '.join(known)})",
         ) from None
     if not 0 <= value <= MAX_STD_ID:
         raise _err(spec, f"frame id {tok!r} outside the 11-bit range 0..0x7FF")

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from firmware_model.com_contract import ECU_VOLTAGE_CMD, load_contract
+from firmware_model.com_contract import load_contract, period_cycles
 from hil.faults.spec import FaultPlan
 
 
 def _frame_period_cycles(arbitration_id: int) -> int:
     """Cycles of the ECU task per period of a frame (its DBC cycle time over the ECU's)."""
-    contract = load_contract()
-    task_ms = contract.frame(ECU_VOLTAGE_CMD).cycle_time_ms
-    layout = contract.by_id().get(arbitration_id)
-    return 1 if layout is None else max(1, layout.cycle_time_ms // task_ms)
+    layout = load_contract().by_id().get(arbitration_id)
+    return 1 if layout is None else period_cycles(layout.name)
 
 
 def fault_report(bus, t0_s: float | None) -> dict | None:  # noqa: ANN001

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST
+from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST, period_cycles
 from firmware_model.ecu import EcuTask
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
@@ -25,7 +25,7 @@ from plant.calibration import table_for_params
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
 
-INPUT_EVERY = 10  # MotorState and BrakeRequest come every 10th cycle
+INPUT_EVERY = period_cycles(CORNER_MOTOR_STATE)  # MotorState and BrakeRequest: every 10th cycle
 
 
 class EcuNode:

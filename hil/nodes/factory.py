@@ -22,11 +22,19 @@ from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 
+from firmware_model.com import TASK_PERIOD_MS
+from firmware_model.com_contract import (
+    CORNER_CLAMP_FORCE,
+    CORNER_MOTOR_STATE,
+    ECU_VOLTAGE_CMD,
+    VCU_BRAKE_REQUEST,
+    frame_id,
+)
 from firmware_model.errors import InputError
 from hil.faults.spec import ROLE_SALT, FaultPlan, FaultSpec, parse_fault_spec
 from hil.scenarios import get_scenario
 
-PERIOD_S = 1e-3  # the ECU task period T (architecture.md)
+PERIOD_S = TASK_PERIOD_MS * 1e-3  # the ECU task period T, s (firmware_model.com)
 DEFAULT_RT_PRIORITY = 50
 
 
@@ -130,7 +138,8 @@ def options_from_args(args: argparse.Namespace) -> NodeOptions:
 #: frames a lockstep node waits for before its next step (docs/architecture.md, cycle
 #: semantics): the ECU for ClampForce (+ MotorState, BrakeRequest every 10th cycle), the
 #: corner for ECU_VoltageCmd, the VCU for MotorState. ECU_Status paces nobody.
-LOCKSTEP_PACING_IDS = frozenset((0x0A0, 0x0B0, 0x0C0, 0x100))
+LOCKSTEP_PACING_IDS = frozenset(
+    frame_id(name) for name in (CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST, ECU_VOLTAGE_CMD))
 
 
 def _paces_lockstep(fault: FaultSpec) -> bool:
@@ -205,6 +214,9 @@ def make_vcu(options: NodeOptions):  # noqa: ANN201 - see hil.nodes.vcu
 
     return VcuNode(get_scenario(options.scenario), options.cycles, options.period_s)
 
+
+#: the DBC's node names (``BU_``, a frame's sender) -> the role names of the nodes
+ROLE_OF_DBC_NODE: dict[str, str] = {"EMB_CORNER": "plant", "EMB_ECU": "ecu", "VCU": "vcu"}
 
 #: the product's nodes; benchmark nodes plug in by entry point (group NODE_ENTRY_POINTS)
 BUILTIN_NODES: dict[str, Callable[[NodeOptions], object]] = {

@@ -160,5 +160,5 @@ if __name__ == "__main__":
     sys.stdout.flush()
     sys.stderr.flush()
     # stats are written and the bus is closed: skip the interpreter teardown (numba /
-    # LLVM take about 0.5 s there), so that a run stops its nodes quickly
+    # LLVM make it slow), so that a run stops its nodes quickly
     os._exit(exit_code)

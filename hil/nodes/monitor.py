@@ -22,15 +22,25 @@ from pathlib import Path
 import can
 import cantools
 
+from firmware_model.com_contract import (
+    CORNER_CLAMP_FORCE,
+    CORNER_MOTOR_STATE,
+    DEFAULT_DBC_PATH,
+    ECU_STATUS,
+    ECU_VOLTAGE_CMD,
+    VCU_BRAKE_REQUEST,
+    frame_id,
+)
 from firmware_model.e2e import p02_crc
 
-DEFAULT_DBC = Path(__file__).resolve().parents[2] / "dbc" / "emb.dbc"
+DEFAULT_DBC = DEFAULT_DBC_PATH
 
-ID_VOLTAGE = 0x0A0
-ID_FORCE = 0x0B0
-ID_MOTOR = 0x0C0
-ID_REQUEST = 0x100
-ID_STATUS = 0x180
+#: the contract's identifiers, read from the DBC (firmware_model.com_contract)
+ID_VOLTAGE = frame_id(ECU_VOLTAGE_CMD)
+ID_FORCE = frame_id(CORNER_CLAMP_FORCE)
+ID_MOTOR = frame_id(CORNER_MOTOR_STATE)
+ID_REQUEST = frame_id(VCU_BRAKE_REQUEST)
+ID_STATUS = frame_id(ECU_STATUS)
 
 
 @dataclass

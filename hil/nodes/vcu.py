@@ -24,14 +24,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from firmware_model.com_contract import VCU_BRAKE_REQUEST, load_contract
+from firmware_model.com_contract import VCU_BRAKE_REQUEST, load_contract, period_cycles
 from firmware_model.e2e import E2EP02Config, P02Protector
 from firmware_model.frames import CanFrame
 from firmware_model.scaling import CLAMP_FORCE
 from hil.nodes.monitor import ID_MOTOR, ID_REQUEST, ID_STATUS
 from hil.scenarios import Scenario
 
-REQUEST_EVERY = 10  # ECU cycles per VCU_BrakeRequest
+REQUEST_EVERY = period_cycles(VCU_BRAKE_REQUEST)  # ECU cycles per VCU_BrakeRequest (the DBC's)
 
 
 class RequestPacker:

@@ -49,13 +49,12 @@ from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
 from hil.faults.spec import FaultPlan, parse_fault_spec
 from hil.faults.injector import FaultInjectingBus
 from hil.faults.spec import ROLE_SALT
-from hil.nodes.vcu import RequestPacker
+from hil.nodes.factory import PERIOD_S
+from hil.nodes.vcu import REQUEST_EVERY, RequestPacker
 from plant.corner import BrakeCorner
 from firmware_model.corner_com import CornerCom
 from plant.params import PlantParams, load_params
 
-PERIOD_S = 1e-3
-REQUEST_EVERY = 10
 BELIEF_TOLERANCE_N = 500  # a held value differs by a few N; a wrong one by kN
 _channels = itertools.count()
 

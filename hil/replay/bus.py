@@ -38,8 +38,9 @@ from hil.logs.reader import LoggedFrame
 Now = Callable[[], float]
 Progress = Callable[[int, int], None]
 
-#: time before a due instant at which the pacer stops sleeping and spins, s (sleep
-#: wake-ups on this class of machine overshoot by up to ~2 ms at p99; spinning does not)
+#: time before a due instant at which the pacer stops sleeping and spins, s (a sleep's
+#: wake-up can overshoot by milliseconds on a loaded machine, spinning does not;
+#: ``emb-hil replay LOG --into bus --spin-ms MS`` reports the timing error with that spin)
 SPIN_S = 2e-3
 #: delay from the start call to the first frame's due instant, s
 LEAD_S = 5e-3

@@ -6,23 +6,16 @@ the shipped fixed-point controller) cycle by cycle and compares the ECU_VoltageC
 and ECU_Status frames it sends with the logged ones, byte for byte
 (:mod:`hil.replay.report`).
 
-Which logged frames belong to task cycle k is a *cycle rule* (:data:`CYCLE_RULES`):
+Which logged frames belong to task cycle k is a *cycle rule*
+(:data:`hil.replay.cycles.CYCLE_RULES`, described there; the marks are the ECU's
+ECU_VoltageCmd frames):
 
-``sequence`` (default) The ECU sends exactly one ECU_VoltageCmd per cycle, so the
-             logged voltage frames are the cycle marks: cycle k's inputs are the
-             input frames logged after the voltage frame of cycle k-1 and before
-             that of cycle k (for cycle 0: before the first one). This is the rule
-             the lockstep ECU node itself applies ("every frame that arrives after
-             the ECU sent ECU_VoltageCmd of cycle k-1 belongs to cycle k"). It uses
-             no timestamp, so it holds for lockstep logs (faster than real time,
-             irregular spacing) and under any jitter. Input frames after the last
-             voltage frame belong to a cycle whose output the log does not hold:
-             they are not fed (counted as ``after the last cycle``).
-``time``     Cycle k gets the input frames logged in [(k - 1/2) T, (k + 1/2) T)
-             after the log's first frame, T = 1 ms (round to the nearest cycle). Use
-             it for logs of real-time runs whose voltage frames were not all
-             logged; it is only as good as the timestamps (jitter > T/2 moves a
-             frame to a neighbouring cycle).
+``sequence`` (default) cycle k's inputs are the input frames logged after the voltage
+             frame of cycle k-1 and before that of cycle k: the rule the lockstep ECU
+             node itself applies ("every frame that arrives after the ECU sent
+             ECU_VoltageCmd of cycle k-1 belongs to cycle k"). Input frames after
+             the last voltage frame are not fed (counted as ``after the last cycle``).
+``time``     cycle k gets the input frames logged within half a period of k T, T = 1 ms.
 ``aligned``  For real-time logs: the sequence rule, except that an input logged less
              than 2 ms before the ECU's voltage frame may have reached the ECU
              only after its task sampled the bus (it was in flight), and so belong
@@ -31,15 +24,11 @@ Which logged frames belong to task cycle k is a *cycle rule* (:data:`CYCLE_RULES
              change still shows, because no assignment of the logged inputs
              reproduces outputs the changed firmware no longer computes.
 
-Measured (``emb-hil run --mode realtime``, then ``emb-hil replay --into ecu``):
-three ``step`` logs gave 1, 8 and 15 mismatching frames of 550 with ``sequence``,
-63 to 76 with ``time`` and 0 with ``aligned``; a ``paper-fig7`` log during which the
-machine stalled the bus for 3 ms (the ECU went to FAULT) gave 82, 188 and 21 of 660
-(the ECU's 20-frame fault recovery after the stall is not reconstructed). Those logs
-carried the recorder's receive stamps; since emb-mesh stamps each frame with its send
-time (14 Dec, 05:00 UTC), three new ``step`` logs gave 3, 2 and 2 with ``sequence``,
-the same with ``time`` and 0 with ``aligned``. Lockstep logs replay identically with
-every rule except ``time``.
+Lockstep logs replay identically with every rule except ``time``. A real-time log
+replays exactly only as far as its stamps and the rule place each input in the cycle
+the ECU took it in; a stall that put the ECU into FAULT is not reconstructed (nor its
+fault recovery after the stall). `emb-hil replay --into ecu --cycle-rule RULE LOG`
+reports the mismatching frames of a log under each rule.
 
 Within a cycle the frames go to the task in identifier order (as the ECU node does;
 the COM layer buckets them per identifier, keeping their order within one).
@@ -51,158 +40,36 @@ its E2E counters at 0.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from firmware_model.com_contract import ECU_STATUS, ECU_VOLTAGE_CMD, Contract, load_contract
+from firmware_model.com_contract import ECU_STATUS, ECU_VOLTAGE_CMD, load_contract
 from firmware_model.ecu import ECU_INPUTS, ECU_OUTPUTS, EcuTask, RawController
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.errors import InputError
-from firmware_model.frames import CanFrame, FrameLayout
+from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from hil.logs.reader import CanLog, LoggedFrame
+from hil.replay.cycles import (
+    CYCLE_RULES,
+    PERIOD_S,
+    CycleSplit,
+    classify,
+    logged_streams,
+    split_cycles,
+)
 from hil.replay.report import ReplayReport, StreamFrame, compare_streams, signal_series
 
-PERIOD_S = 1e-3  # the ECU task period T (architecture.md)
+#: importable from here as before the cycle helpers moved to hil.replay.cycles
+__all__ = ["ALIGN_BACKTRACK", "ALIGN_BUDGET", "ALIGN_WINDOW_S", "CYCLE_RULES", "PERIOD_S",
+           "CycleSplit", "classify", "logged_streams", "replay_into_ecu", "split_cycles"]
+
 #: aligned rule: inputs logged less than this before a voltage frame may be late, s
 ALIGN_WINDOW_S = 2 * PERIOD_S
 #: aligned rule: how many previous cycles a failed cycle may revise, and how many
 #: revisions one failure may try before the cycle is reported as a mismatch
 ALIGN_BACKTRACK = 4
 ALIGN_BUDGET = 64
-
-
-@dataclass
-class CycleSplit:
-    """Logged frames assigned to cycles: ``inputs[k]`` are fed in cycle k."""
-
-    inputs: list[list[LoggedFrame]]
-    cycle_of: dict[int, int] = field(default_factory=dict)  # frame index -> cycle
-    not_fed: int = 0  # input frames outside every cycle (after the last one)
-
-
-def _split_by_sequence(
-    frames: Sequence[LoggedFrame],
-    mark_id: int,
-    input_ids: frozenset[int],
-    _period_s: float,
-    output_lag: int,
-) -> CycleSplit:
-    split = CycleSplit(inputs=[])
-    pending: list[LoggedFrame] = []
-    for frame in frames:
-        k = len(split.inputs)
-        if frame.arbitration_id == mark_id:
-            if mark_id in input_ids:
-                pending.append(frame)
-            split.inputs.append(pending)
-            pending = []
-            split.cycle_of[frame.index] = k
-        elif frame.arbitration_id in input_ids:
-            pending.append(frame)
-            split.cycle_of[frame.index] = k
-        else:  # an output of the node, sent after mark k-1 (see split_cycles)
-            split.cycle_of[frame.index] = max(0, k - 1 + output_lag)
-    split.not_fed = len(pending)
-    return split
-
-
-def _split_by_time(
-    frames: Sequence[LoggedFrame],
-    mark_id: int,
-    input_ids: frozenset[int],
-    period_s: float,
-    _output_lag: int,
-) -> CycleSplit:
-    def cycle(frame: LoggedFrame) -> int:
-        return int(frame.time_s / period_s + 0.5)  # time_s >= 0: round half up
-
-    marks = [f for f in frames if f.arbitration_id == mark_id]
-    if not marks:
-        return CycleSplit(inputs=[], not_fed=sum(f.arbitration_id in input_ids for f in frames))
-    n_cycles = cycle(marks[-1]) + 1
-    split = CycleSplit(inputs=[[] for _ in range(n_cycles)])
-    for frame in frames:
-        k = cycle(frame)
-        split.cycle_of[frame.index] = k
-        if frame.arbitration_id in input_ids:
-            if k < n_cycles:
-                split.inputs[k].append(frame)
-            else:
-                split.not_fed += 1
-    return split
-
-
-#: cycle rule name -> split function (see the module docstring; ``aligned`` is the
-#: sequence split plus the search of :class:`_Aligner`, in :func:`replay_into_ecu`)
-CYCLE_RULES: dict[str, Callable[..., CycleSplit]] = {
-    "sequence": _split_by_sequence,
-    "time": _split_by_time,
-}
-
-
-def split_cycles(
-    frames: Sequence[LoggedFrame],
-    *,
-    mark_id: int,
-    input_ids: Iterable[int],
-    rule: str = "sequence",
-    period_s: float = PERIOD_S,
-    output_lag: int = 0,
-) -> CycleSplit:
-    """Assign ``frames`` (of the node's inputs and outputs) to cycles by ``rule``.
-
-    ``mark_id``: the frame sent once per cycle that closes the cycle (it is an input
-    when it is in ``input_ids``). ``output_lag`` (sequence rule): an output frame
-    logged after mark k-1 belongs to cycle k-1+output_lag: 0 for the ECU (its status
-    follows its own voltage frame), 1 for the corner (its sensor frames of cycle k
-    answer the voltage frame of cycle k-1).
-    """
-    try:
-        split = CYCLE_RULES[rule]
-    except KeyError:
-        raise InputError(f"cycle rule {rule!r}: unknown (known: {', '.join(CYCLE_RULES)})") from None
-    return split(frames, mark_id, frozenset(input_ids), period_s, output_lag)
-
-
-def classify(
-    log: CanLog, contract: Contract, inputs: Sequence[str], outputs: Sequence[str]
-) -> tuple[list[LoggedFrame], dict[str, int]]:
-    """The frames of ``log`` that are inputs or outputs of the node, plus skip counts.
-
-    Skipped (and counted): error and remote frames, frames outside the DBC
-    (unknown identifier, extended identifier), and DBC frames the node neither
-    receives nor sends.
-    """
-    by_id = contract.by_id()
-    wanted = {contract.frame(n).frame_id for n in (*inputs, *outputs)}
-    skipped = {"error or remote frames": 0, "outside the DBC": 0, "not for this node": 0}
-    kept: list[LoggedFrame] = []
-    for frame in log.frames:
-        if not frame.is_data_frame:
-            skipped["error or remote frames"] += 1
-        elif frame.is_extended_id or frame.is_fd or frame.arbitration_id not in by_id:
-            skipped["outside the DBC"] += 1
-        elif frame.arbitration_id not in wanted:
-            skipped["not for this node"] += 1
-        else:
-            kept.append(frame)
-    return kept, skipped
-
-
-def logged_streams(
-    frames: Sequence[LoggedFrame], layouts: Sequence[FrameLayout], split: CycleSplit
-) -> dict[int, list[StreamFrame]]:
-    """Per output identifier, the logged frames in order, with time and cycle."""
-    ids = {layout.frame_id for layout in layouts}
-    streams: dict[int, list[StreamFrame]] = {i: [] for i in ids}
-    for frame in frames:
-        if frame.arbitration_id in ids:
-            streams[frame.arbitration_id].append(
-                StreamFrame(frame.data, frame.time_s, split.cycle_of.get(frame.index))
-            )
-    return streams
 
 
 def _rx(frames: Sequence[LoggedFrame]) -> list[CanFrame]:

@@ -22,20 +22,17 @@ applies the voltage frames with round(t / 1 ms) = k-1 before sending cycle k (se
 Real-time logs: the corner samples its bus at its tick, before it integrates and
 sends; a voltage frame logged just before the corner's ClampForce may have arrived
 after that tick and been applied one period later. The log does not show which, so a
-real-time log replays exactly only when no voltage frame was that late (measured on
-four `emb-hil run --mode realtime --scenario step` logs: two identical, two not).
-Lockstep logs have no such ambiguity.
+real-time log replays exactly only when no voltage frame was that late (the replay
+report says which frames differ). Lockstep logs have no such ambiguity.
 
 Tolerances (:data:`DEFAULT_TOLERANCES_RAW`, in raw LSBs of the DBC signal): the
 model is deterministic and the replay runs the same integrator with the same step,
-so a replay of a log recorded with the same plant build is bit-identical (measured:
-0 LSB on every signal of the five lockstep reference logs). The tolerance of one LSB
-on each measured quantity absorbs a rounding flip of the sensor quantisation when
-the floating-point result differs in its last bits (another CPU, numba or libm
-version, a reworked integrator): measured against a later revision of the plant
-code (plant/integrator.py and model.py edited after the logs were recorded), the
-same logs differed by at most 1 LSB (clamp force, speed, current, spindle position),
-0 mismatches; a 5 % stiffer pad is caught (test_replay_plant). The counter and the driver status must match exactly; the CRC is not
+so a replay of a log recorded with the same plant build is bit-identical (0 LSB on
+every signal of the lockstep reference logs: tests/hil/replay/test_replay_plant.py).
+The tolerance of one LSB on each measured quantity absorbs a rounding flip of the
+sensor quantisation when the floating-point result differs in its last bits (another
+CPU, numba or libm version, a reworked integrator); a 5 % stiffer pad is still caught
+(test_replay_plant). The counter and the driver status must match exactly; the CRC is not
 compared (it follows from the other bytes; E2E faults show up in the counter and
 in the ECU's replay).
 
@@ -67,7 +64,7 @@ from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
 from hil.logs.reader import CanLog
 from hil.nodes.corner import CornerNode
-from hil.replay.ecu import PERIOD_S, classify, logged_streams, split_cycles
+from hil.replay.cycles import PERIOD_S, classify, logged_streams, split_cycles
 from hil.replay.report import ReplayReport, StreamFrame, compare_streams, signal_series
 from plant.corner import BrakeCorner
 from firmware_model.corner_com import CornerCom

@@ -19,8 +19,8 @@ exercises the readers; the scenarios are the ones of hil.scenarios at full lengt
 (0.5 to 1.3 s of simulated time, 1 100 to 3 000 frames each). One more log is a
 real-time run (``--mode realtime``): not reproducible frame for frame (its timing is
 the machine's), it is recorded until it replays identically into the ECU with the
-``aligned`` rule (a run in which the shared machine stalled the bus for
-milliseconds may not) and pins that rule. Its plant replay is recorded as measured:
+``aligned`` rule (a run in which the machine stalled the bus for milliseconds may
+not) and pins that rule. Its plant replay's differences are recorded as they come out:
 a real-time corner applies a voltage frame that arrived just after its tick one
 period later, which a replay cannot see in the log (see hil.replay.plant).
 """
@@ -152,8 +152,8 @@ def generate(out_dir: Path) -> dict:
             if not (entry["replay_ecu"]["mismatches"]
                     or (plant_must_match and entry["replay_plant"]["mismatches"])):
                 break
-            # a real-time run on a shared machine may stall the bus for milliseconds;
-            # such a run is not a clean reference: record it again
+            # a real-time run may see the bus stalled for milliseconds (the machine held a
+            # node off); such a run is not a clean reference: record it again
             if attempt == attempts:
                 raise SystemExit(f"{path}: the fresh log does not replay identically: {entry}")
         entries.append(entry)

@@ -64,7 +64,8 @@ class PeriodStats:
 
     period_s: float
     # one start and one release latency per cycle, as C doubles: 16 bytes a cycle (a list
-    # of floats took 66), so an hour at 1 kHz keeps 58 MB per task, not 236
+    # of Python floats needs about 66: a pointer and a float object each), so an hour at
+    # 1 kHz keeps 58 MB per task, not 236
     starts_s: array = field(default_factory=lambda: array("d"))
     latencies_s: array = field(default_factory=lambda: array("d"))
     overruns: int = 0
@@ -187,7 +188,8 @@ def count_causes(causes: list[dict]) -> dict[str, int]:
 class RunQueueWait:
     """The calling thread's run-queue wait so far (s), from ``/proc/thread-self/schedstat``
     (Linux, CONFIG_SCHED_INFO; its second field, ns); None where it cannot be read. Open
-    it on the thread it is to measure; one ``pread`` per call (about 1.3 us)."""
+    it on the thread it is to measure; one ``pread`` per call (microseconds;
+    `python -m bench.cpu_charge` measures what these reads add to a cycle)."""
 
     def __init__(self) -> None:
         try:

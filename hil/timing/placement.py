@@ -3,10 +3,10 @@
 Lockstep is a strict ping-pong between the corner and the ECU: one integrates while the
 other waits. A frame that wakes a process on another CPU costs a cross-CPU wake-up (an
 interrupt to that CPU; on a VM, a halted vCPU woken through its host), one that wakes a
-process on the sender's own CPU only a context switch: on the 2-vCPU machine of this
-project the bare emb-mesh round trip was 0.04-0.055 ms with both ends on one CPU
-(`emb-hil bench hil`), 0.08-0.15 ms placed by the kernel and 0.12-0.13 ms pinned to two
-CPUs (a ping-pong script). A waiter that busy-polls is never woken at all. So:
+process on the sender's own CPU only a context switch, so the bare round trip is shorter
+with both ends on one CPU than placed by the kernel or pinned to two CPUs
+(`emb-hil bench hil` measures it placed by the kernel, with both ends on one CPU and
+placed as the loop's corner and ECU). A waiter that busy-polls is never woken at all. So:
 
 * ``split`` (the default): in lockstep the corner and the ECU get a CPU each (the first
   two this process may use) and **busy-poll** for their answer (:data:`LOCKSTEP_SPIN_S`,
@@ -19,19 +19,18 @@ CPUs (a ping-pong script). A waiter that busy-polls is never woken at all. So:
 * ``none``: the kernel places every process; everyone blocks.
 
 In a placed run the recorder **naps** (:data:`RECORDER_NAP_S`) when nothing waits
-instead of blocking, so no frame wakes it: woken by every frame it preempted a
-busy-polling node, and on a CPU of its own each frame sent to it woke that CPU
-(`python -m bench.recorder_share`, ms per cycle blocking / napping / no recorder:
-split 0.192 in all three rounds / 0.117-0.125 / 0.093-0.104, pair 0.199-0.204 /
-0.161-0.185 / 0.163-0.173; for pair one 3-round sample, README). Its log keeps every
+instead of blocking, so no frame wakes it: woken by every frame, it would preempt a
+busy-polling node (``split``), and on a CPU of its own each frame sent to it would wake
+that CPU (``pair``). `python -m bench.recorder_share` measures the recorder's share of a
+lockstep cycle (blocking, napping, no recorder) for each placement. Its log keeps every
 frame in order, and on emb-mesh every frame's send time (hil.bus.mesh), however late
 the recorder reads it.
 
 Realtime runs are never placed: their priority (SCHED_FIFO) already keeps the others off
-them, and paired the corner and the ECU tasks waited for each other on the shared CPU
-(measured: 10 and 9 ECU overruns in 60 s paired against 3 and 2 unplaced, alternating
-runs; README). Nor are runs on a relayed bus (python-can-remote: every frame crosses
-the server's process, measured slower paired), nor runs on fewer than two CPUs.
+them, and paired, the corner and the ECU tasks, both released every period, would wait
+for each other on the shared CPU and the ECU would overrun more often. Nor are runs on
+a relayed bus (python-can-remote: every frame crosses the server's process, so pairing
+the nodes saves no wake-up), nor runs on fewer than two CPUs.
 
 Placement changes timing only; the frames, and so every lockstep result, are the same
 (tested). A CPU set is applied with ``os.sched_setaffinity`` by each process itself.
@@ -74,7 +73,8 @@ PLACEMENTS: dict[str, Callable[[str, list[int], bool], Plan]] = {
 DEFAULT_PLACEMENT = "split"
 
 #: lockstep, corner and ECU on CPUs of their own: how long each busy-polls the bus for
-#: its answer before it blocks (s); the answer takes about one node's work, 0.02-0.05 ms
+#: its answer before it blocks (s); the answer takes about one node's work per cycle
+#: (`emb-hil bench hil` reports that work), well below this
 LOCKSTEP_SPIN_S = 3e-4
 #: ... and how long the recorder then sleeps whenever nothing waits on the bus (s)
 RECORDER_NAP_S = 2e-3
@@ -104,7 +104,7 @@ def recorder_nap(plan: Plan) -> float:
     """How long the recorder sleeps when nothing waits (s); 0: it blocks on the bus.
     It naps in every placed (lockstep) run: woken by every frame it preempts a
     busy-polling node (``split``), and on a CPU of its own each frame sent to it wakes
-    that CPU (``pair``; measured, README)."""
+    that CPU (``pair``; `python -m bench.recorder_share` measures both)."""
     return RECORDER_NAP_S if plan else 0.0
 
 

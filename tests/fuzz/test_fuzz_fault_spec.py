@@ -6,7 +6,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_model.errors import InputError
-from hil.faults.spec import FRAME_IDS, KIND_KEYS, FaultPlan, parse_fault_spec
+from firmware_model.com_contract import frame_ids
+from hil.faults.spec import KIND_KEYS, FaultPlan, parse_fault_spec
+
+FRAME_IDS = frame_ids()
 
 FUZZ = settings(max_examples=1000, deadline=None, derandomize=True)
 

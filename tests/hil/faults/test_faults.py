@@ -8,7 +8,8 @@ import can
 import pytest
 
 from firmware_model.errors import InputError
-from hil.faults.spec import FRAME_IDS, FaultPlan, parse_fault_spec
+from firmware_model.com_contract import frame_ids
+from hil.faults.spec import FaultPlan, parse_fault_spec
 from hil.faults.injector import FaultInjectingBus, wrap_bus
 
 _channels = itertools.count()
@@ -258,7 +259,7 @@ def test_spec_describe_parses_back_to_the_same_plan() -> None:
     plan = parse_fault_spec(text)
     assert parse_fault_spec(plan.describe()) == plan
     assert plan.seed == 9 and len(plan.faults) == 6
-    assert plan.faults[0].frame_ids == {FRAME_IDS["CORNER_ClampForce"], 0x0A0}
+    assert plan.faults[0].frame_ids == {frame_ids()["CORNER_ClampForce"], 0x0A0}
 
 
 @pytest.mark.parametrize(

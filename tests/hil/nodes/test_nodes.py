@@ -166,3 +166,12 @@ def test_the_nodes_agree_with_the_dbc_on_which_cycles_carry_the_10_ms_frames():
     assert set(every.values()) == {10}
     assert vcu.REQUEST_EVERY == ecu.INPUT_EVERY == null.REQUEST_EVERY == 10
     assert CornerComConfig().motor_state_period_cycles == 10
+
+
+def test_every_sender_of_the_dbc_is_a_built_in_node_role():
+    """The DBC's sending nodes map one to one onto the product's node roles."""
+    from hil.nodes.factory import BUILTIN_NODES, ROLE_OF_DBC_NODE
+
+    senders = {layout.sender for layout in load_contract().frames}
+    assert set(ROLE_OF_DBC_NODE) == senders
+    assert sorted(ROLE_OF_DBC_NODE.values()) == sorted(BUILTIN_NODES)

@@ -13,7 +13,8 @@ import pytest
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from hil.logs.reader import LOG_FORMATS, read_log
 from hil.replay.reference_logs import frame_digest, reference_logs
-from hil.replay.ecu import replay_into_ecu, split_cycles
+from hil.replay.cycles import split_cycles
+from hil.replay.ecu import replay_into_ecu
 
 REFERENCE = reference_logs()
 IDS = [entry["file"] for entry, _ in REFERENCE]
