@@ -3,7 +3,7 @@
 Pins down, over every force-error raw value of the input universe and 1000 N beyond
 each edge (plus the int32 extremes): |integer - float| <= 1 LSB of the voltage raw,
 the integer map is monotone non-decreasing and exactly odd-symmetric, and it saturates
-beyond the universe. Figures are printed (pytest -s) for the README.
+beyond the universe. Figures are printed with pytest -s.
 """
 
 from __future__ import annotations
