@@ -29,7 +29,11 @@ Receive path of one frame type (an :class:`RxChannel`), per cycle:
    without a frame. So MaxDeltaCounter grows with the frames actually lost.
 3. A frame with a usable status (OK, OKSOMELOST, INITIAL) is unpacked and every signal
    is range checked against the DBC's [min|max]; one signal out of range makes the
-   whole frame invalid (``range_error``).
+   whole frame invalid (``range_error``). A frame whose CRC is right but whose counter
+   makes it unusable (REPEATED, WRONGSEQUENCE, SYNC) is unpacked and range checked
+   too, and the newest such frame's raw values are reported as ``unsequenced_values``:
+   the receiver may act on them only in the safe direction (the corner applies a
+   DriveEnable 0 at once), never as a valid frame.
 4. ``cycles_since_valid`` counts task cycles since the last valid frame (0 = a valid
    frame this cycle). ``timed_out`` is ``cycles_since_valid >= timeout_cycles``. At
    start-up nothing has been received yet, so the channel starts timed out.
@@ -69,6 +73,9 @@ def e2e_config(layout: FrameLayout) -> E2EP02Config:
 RATE_UNITS_PER_CYCLE = 16
 RATE_REFILL_UNITS = 17
 
+#: E2E statuses of a frame whose CRC matched but whose counter made it unusable
+_SEQUENCE_STATUSES = frozenset({E2EStatus.REPEATED, E2EStatus.WRONGSEQUENCE, E2EStatus.SYNC})
+
 @dataclass(frozen=True, slots=True)
 class RxResult:
     """What one frame type delivered in one task cycle."""
@@ -83,6 +90,9 @@ class RxResult:
     cycles_since_valid: int
     timed_out: bool
     rate_error: bool = False  # receive rate exceeded (see step 0): none of them used
+    # raw signals of the newest frame with a right CRC, length and range whose counter
+    # made it unusable (REPEATED, WRONGSEQUENCE, SYNC); None otherwise (step 3)
+    unsequenced_values: dict[str, int] | None = None
 
     @property
     def valid(self) -> bool:
@@ -133,6 +143,7 @@ class RxChannel:
         length_errors = 0
         checked = 0
         rate_error = False
+        unsequenced = None
         if self.burst_frames is not None:
             allowance = min(self.rate_allowance_units + RATE_REFILL_UNITS, self.rate_cap_units)
             cost = len(payloads) * self.rate_cost_units
@@ -146,15 +157,17 @@ class RxChannel:
             status = self.checker.check(data)
             if status in USABLE_STATUSES:
                 raw = layout.unpack(data)
-                for sig in layout.signals:
-                    value = raw[sig.name]
-                    if value < sig.valid_min or value > sig.valid_max:
-                        range_error = True
-                        break
+                if layout.out_of_range(raw):
+                    range_error = True
                 else:
                     values = raw
-            elif status in ERROR_STATUSES:
-                e2e_error = True
+            else:
+                if status in ERROR_STATUSES:
+                    e2e_error = True
+                if status in _SEQUENCE_STATUSES:
+                    raw = layout.unpack(data)
+                    if not layout.out_of_range(raw):
+                        unsequenced = raw
         if checked:
             self.cycles_without_frame = 0
         else:
@@ -175,7 +188,7 @@ class RxChannel:
         return RxResult(
             layout.name, status, values, len(payloads), e2e_error, range_error,
             length_errors, self.cycles_since_valid,
-            self.cycles_since_valid >= self.timeout_cycles, rate_error,
+            self.cycles_since_valid >= self.timeout_cycles, rate_error, unsequenced,
         )
 
 

@@ -9,17 +9,33 @@ semantics of docs/architecture.md:
 3. ``receive(rx_frames)`` takes the ECU_VoltageCmd frames of cycle k and returns the raw
    voltage (0.01 V) the motor driver applies over [k T, (k+1) T).
 
-Voltage frames are checked exactly like the ECU checks its inputs: E2E profile 2, DLC,
-range of every signal (|voltage| <= 24 V). Driver states (the DBC's DriverStatus):
+Voltage frames are checked exactly like the ECU checks its inputs: receive rate
+(``rx_burst_frames``, the COM leaky bucket of :mod:`firmware_model.com` step 0: a
+babbler on the command ID gets no frame of its cycle used), E2E profile 2, DLC, range
+of every signal (|voltage| <= 24 V). Driver states (the DBC's DriverStatus):
 
 * INIT: no valid command since power-on -> 0 V;
 * ACTIVE: the last valid command has DriveEnable = 1 -> its voltage;
 * DISABLED: the last valid command has DriveEnable = 0 -> 0 V;
-* WATCHDOG: no valid command for ``watchdog_cycles`` (3) consecutive cycles -> 0 V;
-  cycles 1..2 without a valid command hold the last valid one. It leaves WATCHDOG
-  after ``recovery_frames`` (3) consecutive valid commands. (After such a gap the
-  E2E check first reports SYNC twice, so the driver drives again on the 5th frame.)
-* FAULT: ``driver_fault`` set (fault injection / a detected driver fault) -> 0 V.
+* WATCHDOG: no valid command for ``watchdog_cycles`` (3) consecutive cycles, counted
+  from power-on as from any valid command -> 0 V; cycles 1..2 without a valid command
+  hold the last valid one (0 V in INIT). It leaves WATCHDOG after ``recovery_frames``
+  (3) consecutive valid commands. (After such a gap the E2E check first reports SYNC
+  twice, so the driver drives again on the 5th frame.)
+* FAULT: ``driver_fault`` set (fault injection / a detected driver fault) -> 0 V; it
+  leaves FAULT, once cleared, like WATCHDOG: after ``recovery_frames`` consecutive
+  valid commands received after the fault cleared (those during it do not count).
+
+A command the E2E check cannot use for its counter alone (REPEATED, WRONGSEQUENCE,
+SYNC: right CRC, length and range) still counts when it says DriveEnable = 0: the
+motor goes to 0 V in that cycle (a valid "stop" always wins over the counter, e.g. the
+first frames of an ECU after its reset). It never makes the motor drive.
+
+CORNER_MotorState reports the driver status of its cycle, except that a watchdog trip
+is never lost between two reports: if the watchdog tripped since the previous
+MotorState, the frame says WATCHDOG (FAULT still wins over it). So the ECU sees every
+episode of lost commands, even one that ends before the next report, and one episode
+that lasts across a report is still one episode (it is not reported again after it).
 
 Sensor packing: physical SI values -> raw with :meth:`RawScaling.physical_to_raw`
 (round half away from zero, as scaling.py), then saturated to the signal's valid
@@ -47,6 +63,7 @@ from firmware_model.frames import CanFrame
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE, RawScaling
 
 _M_TO_MM = 1000.0
+_CYCLE_CAP = 1_000_000
 
 
 class SensorReadingsLike(Protocol):
@@ -65,6 +82,7 @@ class CornerComConfig:
     watchdog_cycles: int = 3
     recovery_frames: int = 3
     motor_state_period_cycles: int = 10
+    rx_burst_frames: int = 3  # receive-rate check on ECU_VoltageCmd, as the ECU's inputs
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -96,6 +114,7 @@ class CornerCom:
             self.contract,
             rx_timeouts={ECU_VOLTAGE_CMD: self.config.watchdog_cycles},
             tx=(CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE),
+            rx_burst_frames={ECU_VOLTAGE_CMD: self.config.rx_burst_frames},
         )
         self.cycle = 0
         self.driver_status = DriverStatus.INIT
@@ -105,6 +124,8 @@ class CornerCom:
         self._cmd_voltage_raw = 0
         self._valid_run = 0
         self.watchdog_trips = 0
+        self._watchdog_since_report = False  # a watchdog trip since the last MotorState
+        self._rx_cycles = 0  # receive cycles since power-on (saturating)
         self.last_rx = None
 
     @property
@@ -125,7 +146,7 @@ class CornerCom:
                 self._com.transmit(
                     CORNER_MOTOR_STATE,
                     {
-                        "MotorState_DriverStatus": int(self.driver_status),
+                        "MotorState_DriverStatus": int(self.reported_status()),
                         "MotorState_Speed": _to_valid_raw(self._speed, readings.motor_speed_rad_s),
                         "MotorState_Current": _to_valid_raw(self._current, readings.motor_current_a),
                         "MotorState_SpindlePos": _to_valid_raw(
@@ -134,14 +155,24 @@ class CornerCom:
                     },
                 )
             )
+            self._watchdog_since_report = False
         self.cycle += 1
         return frames
+
+    def reported_status(self) -> DriverStatus:
+        """The status the next CORNER_MotorState carries: WATCHDOG when the watchdog
+        tripped since the previous report, unless the driver is in FAULT; else the
+        driver status now."""
+        if self._watchdog_since_report and self.driver_status != DriverStatus.FAULT:
+            return DriverStatus.WATCHDOG
+        return self.driver_status
 
     # ------------------------------------------------------------------ command in
     def receive(self, rx_frames: Sequence[CanFrame]) -> int:
         """Process this cycle's voltage commands; returns the raw voltage to apply."""
         rx = self._com.receive(rx_frames)[ECU_VOLTAGE_CMD]
         self.last_rx = rx
+        self._rx_cycles = min(self._rx_cycles + 1, _CYCLE_CAP)
         if rx.values is not None:
             self._cmd_enable = rx.values["VoltageCmd_DriveEnable"]
             self._cmd_voltage_raw = rx.values["VoltageCmd_MotorVoltage"]
@@ -151,22 +182,37 @@ class CornerCom:
         status = self.driver_status
         if self.driver_fault:
             status = DriverStatus.FAULT
-        elif status == DriverStatus.INIT:
-            if rx.values is not None:
-                status = self._commanded_status()
+            self._valid_run = 0  # the recovery run starts once the fault has cleared
         elif status in (DriverStatus.WATCHDOG, DriverStatus.FAULT):
             if self._valid_run >= self.config.recovery_frames:
                 status = self._commanded_status()
             else:
                 status = DriverStatus.WATCHDOG
+        elif status == DriverStatus.INIT:
+            if rx.values is not None:
+                status = self._commanded_status()
+            elif self._rx_cycles >= self.config.watchdog_cycles:  # silent since power-on
+                status = self._trip()
         elif rx.timed_out:
-            status = DriverStatus.WATCHDOG
-            self.watchdog_trips += 1
+            status = self._trip()
         else:
             status = self._commanded_status()
+        stop = rx.values is None and rx.unsequenced_values is not None and (
+            rx.unsequenced_values["VoltageCmd_DriveEnable"] == 0)
+        if stop:  # a CRC-valid "stop" whose counter the E2E check refused
+            self._cmd_enable = 0
+            self._cmd_voltage_raw = 0
+            if status == DriverStatus.ACTIVE:
+                status = DriverStatus.DISABLED
         self.driver_status = status
         self.voltage_raw = self._cmd_voltage_raw if status == DriverStatus.ACTIVE else 0
         return self.voltage_raw
+
+    def _trip(self) -> DriverStatus:
+        """The watchdog trips: WATCHDOG, counted, and reported in the next MotorState."""
+        self.watchdog_trips += 1
+        self._watchdog_since_report = True
+        return DriverStatus.WATCHDOG
 
     def _commanded_status(self) -> DriverStatus:
         return DriverStatus.ACTIVE if self._cmd_enable else DriverStatus.DISABLED

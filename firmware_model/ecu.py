@@ -22,9 +22,15 @@ can happen in one cycle):
    tests/firmware_model/test_ecu_safety.py,
    ``test_stuck_force_against_a_moving_spindle_faults_at_the_nth_check_and_is_latched``).
    INIT -> FAULT as well when the failure is latched before READY.
-2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive accepted ClampForce
-   frames, MotorState healthy, the last reported driver status not WATCHDOG and no
-   latched force-sensor failure.
+2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive *healthy cycles since
+   entering FAULT*, among them ``fault_recovery_motor_frames`` (2) valid MotorState
+   frames, and no latched force-sensor failure. A cycle is healthy when a force sample
+   was accepted in it (valid and plausible), MotorState is not timed out and its frame,
+   if one arrived, was valid, reported the driver neither FAULT nor WATCHDOG and, with
+   that cycle's force, passed the stiffness check. Any other cycle restarts the count,
+   so the cause of the FAULT must itself have been healthy for the whole run: a driver
+   FAULT in every other MotorState frame keeps the ECU in FAULT, and a silent
+   MotorState needs two good frames again.
 3. INIT -> READY: sensors healthy.
 4. READY -> ACTIVE: brake request qualified.
 5. ACTIVE -> DEGRADED: request not qualified (no valid VCU_BrakeRequest for
@@ -149,6 +155,10 @@ class EcuTask:
         self.driver_status = DriverStatus.INIT
         self.driver_watchdog_run = 0  # consecutive WATCHDOG reports while commanding drive
         self.fault_actuator_lost = False  # the present FAULT was entered for a lost actuator
+        self.recovery_cycles = 0  # in FAULT: consecutive healthy cycles since entering it
+        self.recovery_motor_frames = 0  # valid, healthy MotorState frames in that run
+        self._cycle_healthy = False  # this cycle's inputs, for the recovery run
+        self._motor_ok_frame = False  # this cycle brought a valid, healthy MotorState
         self.stiffness_fail_run = 0  # consecutive failed stiffness checks
         self.stiffness_errors = 0  # failed stiffness checks since reset
         self.force_sensor_failed = False  # latched: stiffness_fault_checks failed in a row
@@ -226,8 +236,17 @@ class EcuTask:
                 self.driver_watchdog_run = 0
         if motor.invalid_frame:
             self._latched["Status_FltMotorStateInvalid"] = 1
+        stiffness_ok = True
         if motor.values is not None and accepted:
-            self._check_stiffness(motor.values["MotorState_SpindlePos"])
+            stiffness_ok = self._check_stiffness(motor.values["MotorState_SpindlePos"])
+        self._motor_ok_frame = motor.values is not None and stiffness_ok and self.driver_status not in (
+            DriverStatus.FAULT, DriverStatus.WATCHDOG)
+        self._cycle_healthy = (
+            accepted
+            and not motor.timed_out
+            and not motor.invalid_frame
+            and (motor.values is None or self._motor_ok_frame)
+        )
 
         req = rx[VCU_BRAKE_REQUEST]
         if req.values is not None:
@@ -245,21 +264,22 @@ class EcuTask:
         elif not self.request_qualified and self.request_valid_run >= self._request_needed_run:
             self.request_qualified = True
 
-    def _check_stiffness(self, spindle_raw: int) -> None:
+    def _check_stiffness(self, spindle_raw: int) -> bool:
         """Measured force (accepted this cycle) against the stiffness curve at the
-        spindle position sampled with it (both frames of corner cycle k)."""
+        spindle position sampled with it (both frames of corner cycle k); True if it passed."""
         cfg = self.config
         model = self.stiffness.force_raw(spindle_raw)
         self.model_force_raw = model
         tolerance = cfg.stiffness_tolerance_n + (model >> cfg.stiffness_tolerance_rel_log2)
         if -tolerance <= self.force_raw - model <= tolerance:
             self.stiffness_fail_run = 0
-        else:
-            self.stiffness_fail_run = _count_up(self.stiffness_fail_run)
-            self.stiffness_errors = _count_up(self.stiffness_errors)
-            self._latched["Status_FltForcePlausibility"] = 1
-            if self.stiffness_fail_run >= cfg.stiffness_fault_checks:
-                self.force_sensor_failed = True  # latched until reset()
+            return True
+        self.stiffness_fail_run = _count_up(self.stiffness_fail_run)
+        self.stiffness_errors = _count_up(self.stiffness_errors)
+        self._latched["Status_FltForcePlausibility"] = 1
+        if self.stiffness_fail_run >= cfg.stiffness_fault_checks:
+            self.force_sensor_failed = True  # latched until reset()
+        return False
 
     @property
     def force_timed_out(self) -> bool:
@@ -296,17 +316,13 @@ class EcuTask:
             # the reason stays on the bus for this FAULT: in FAULT the ECU no longer
             # commands drive, so the WATCHDOG reports stop counting (actuator_lost())
             self.fault_actuator_lost = self.actuator_lost()
-        elif (
-            state == EcuState.FAULT
-            and healthy
-            and self.force_valid_run >= cfg.fault_recovery_frames
-            and self.driver_status != DriverStatus.WATCHDOG
-            and not self.force_sensor_failed
-        ):
+            self.recovery_cycles = self.recovery_motor_frames = 0
+        elif state == EcuState.FAULT and self._recovered():
             state = EcuState.READY
             self.fault_actuator_lost = False
         if state == EcuState.INIT and self.force_sensor_failed:
             state = EcuState.FAULT
+            self.recovery_cycles = self.recovery_motor_frames = 0
         elif state == EcuState.INIT and healthy:
             state = EcuState.READY
         if state == EcuState.READY and self.request_qualified:
@@ -321,6 +337,23 @@ class EcuTask:
         elif state == EcuState.DEGRADED and self.request_qualified:
             state = EcuState.ACTIVE
         self.state = state
+
+    def _recovered(self) -> bool:
+        """In FAULT: count this cycle into the recovery run (or restart it); True once
+        the run is complete (transition 2 of the module docstring)."""
+        cfg = self.config
+        if self._cycle_healthy:
+            self.recovery_cycles = _count_up(self.recovery_cycles)
+            self.recovery_motor_frames = min(
+                self.recovery_motor_frames + self._motor_ok_frame, _FRAME_CAP)
+        else:
+            self.recovery_cycles = self.recovery_motor_frames = 0
+        return (
+            self.recovery_cycles >= cfg.fault_recovery_frames
+            and self.recovery_motor_frames >= cfg.fault_recovery_motor_frames
+            and not self.force_sensor_failed
+            and self.sensors_healthy()
+        )
 
     # ------------------------------------------------------------------ control
     def _control(self) -> None:

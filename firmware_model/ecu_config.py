@@ -12,9 +12,12 @@ motor_state_timeout_cycles       30      cycles without a valid CORNER_MotorStat
                                          (10 ms) before FAULT (2 frames lost tolerated)
 request_timeout_cycles           30      cycles without a valid VCU_BrakeRequest (10 ms)
                                          before ACTIVE -> DEGRADED (2 frames lost tolerated)
-fault_recovery_frames            20      consecutive accepted CORNER_ClampForce frames
-                                         (with MotorState healthy and the driver not in
-                                         WATCHDOG) to leave FAULT
+fault_recovery_frames            20      consecutive healthy cycles since entering
+                                         FAULT (force accepted, MotorState fresh, valid,
+                                         driver neither FAULT nor WATCHDOG, stiffness
+                                         check passed) to leave FAULT
+fault_recovery_motor_frames       2      valid, healthy CORNER_MotorState frames in
+                                         that run (frames, 1..10)
 request_recovery_frames           3      consecutive valid VCU_BrakeRequest frames to
                                          re-qualify the request after a request timeout
 degraded_hold_cycles            200      DEGRADED: hold the last valid request this long
@@ -100,6 +103,7 @@ _MAX = {
     "status_period_cycles": 1000,
     "rx_burst_frames": 8,
     "driver_watchdog_fault_frames": 10,
+    "fault_recovery_motor_frames": 10,
     "force_gradient_max_n_per_cycle": 50_000,
     "stiffness_tolerance_n": 50_000,
     "stiffness_tolerance_rel_log2": 16,
@@ -115,6 +119,7 @@ class EcuConfig:
     motor_state_timeout_cycles: int = 30
     request_timeout_cycles: int = 30
     fault_recovery_frames: int = 20
+    fault_recovery_motor_frames: int = 2
     request_recovery_frames: int = 3
     degraded_hold_cycles: int = 200
     degraded_release_n_per_cycle: int = 20

@@ -93,6 +93,8 @@ def _loop(args: argparse.Namespace) -> int:
     print(f"max |dF| vs fault-free {row['max_force_dev_n']:.0f} N; final ECU state {row['final_state']}")
     print(f"ECU believed a force > 500 N off the sent one in {row['belief_error_cycles']} cycles "
           f"(max {row['max_belief_error_n']:.0f} N)")
+    print(f"corner drove while the ECU commanded DriveEnable 0 in {row['unwanted_drive_cycles']} cycles; "
+          f"the ECU commanded drive the corner did not apply in {row['lost_drive_cycles']} cycles")
     if args.json is not None:
         args.json.write_text(json.dumps(row, indent=1, default=str) + "\n")
     if args.plot is not None:

@@ -247,14 +247,20 @@ class FaultEngine:
     def _stuck(self, st: _FaultState, item: _Item, idx: int, now_s: float) -> list[_Item]:
         byte = int(st.spec.param("byte"))  # type: ignore[call-overload]
         length = int(st.spec.param("len"))  # type: ignore[call-overload]
+        shift = int(st.spec.param("shift"))  # type: ignore[call-overload]
+        width = st.spec.param("width")
+        width = 8 * length - shift if width is None else int(width)  # type: ignore[call-overload]
+        mask = ((1 << width) - 1) << shift
         data = bytearray(item.msg.data)
         if len(data) < byte + length:
             return [item]
+        field = int.from_bytes(data[byte : byte + length], "little")
         if st.memory is None:
             given = st.spec.param("value")
-            st.memory = int.from_bytes(data[byte : byte + length], "little") if given is None else given
+            st.memory = (field & mask) >> shift if given is None else given
         value = int(st.memory)  # type: ignore[call-overload]
-        data[byte : byte + length] = value.to_bytes(length, "little")
+        field = (field & ~mask) | (value << shift)
+        data[byte : byte + length] = field.to_bytes(length, "little")
         st.affected += 1
         self._event(st, "stuck", item.msg, idx, now_s, str(value))
         return [_Item(item.due_s, _with_data(item.msg, self._protect(item.msg.arbitration_id, data)), item.injected)]

@@ -13,6 +13,8 @@ Common keys (every kind):
     start=N   first affected frame: the N-th (0-based) frame that matches FRAMES and
               passes through in the fault's direction (default 0)
     count=M   the fault is active for M matching frames from ``start`` (default: for ever)
+    every=P   with count=M (M < P): the window of M frames repeats every P matching frames
+              (intermittent faults: ``start=401,count=3,every=10``)
     dir=tx|rx wrap the node's transmitted (default) or received frames
 
 Kinds and their own keys:
@@ -35,7 +37,10 @@ Kinds and their own keys:
               frame; random payload. Bounded in count and time by construction.
     stuck     byte=B (default 2), len=L (default 2) little-endian unsigned field held
               at value=V (default: the field's value in the first affected frame);
-              CRC recomputed (a sensor that reads a constant; E2E cannot see it)
+              shift=S (default 0), width=W (default the rest of the field): hold only
+              bits S..S+W-1 of it (a 4-bit status in the high nibble of byte 1:
+              byte=1,len=1,shift=4,width=4); CRC recomputed (a sensor that reads a
+              constant; E2E cannot see it)
 
 Example: ``seed=7; drop@CORNER_ClampForce:start=500,count=5; flip@0x0A0:p=0.01,bits=3``
 
@@ -52,7 +57,7 @@ from dataclasses import dataclass, field
 from firmware_model.com_contract import frame_ids
 from firmware_model.errors import InputError
 
-COMMON_KEYS = ("start", "count", "dir")
+COMMON_KEYS = ("start", "count", "every", "dir")
 
 #: per kind: its own keys and their defaults (None: no default / derived).
 KIND_KEYS: Mapping[str, Mapping[str, object]] = {
@@ -61,7 +66,7 @@ KIND_KEYS: Mapping[str, Mapping[str, object]] = {
     "flip": {"bits": 1, "pos": None, "p": 1.0},
     "counter": {"mode": "freeze", "by": 2},
     "babble": {"id": 0x000, "n": 10, "dlc": 8, "max": 10_000, "s": 10.0},
-    "stuck": {"byte": 2, "len": 2, "value": None},
+    "stuck": {"byte": 2, "len": 2, "value": None, "shift": 0, "width": None},
 }
 
 COUNTER_MODES = ("freeze", "repeat", "skip")
@@ -88,6 +93,7 @@ class FaultSpec:
     count: int | None = None
     direction: str = "tx"
     params: tuple[tuple[str, object], ...] = ()
+    every: int | None = None  # the window of ``count`` frames repeats every ``every``
 
     def param(self, key: str) -> object:
         """The value of ``key`` (given or the kind's default)."""
@@ -100,6 +106,8 @@ class FaultSpec:
         """True when the ``index``-th matching frame lies in the fault's window."""
         if index < self.start:
             return False
+        if self.every is not None:
+            return (index - self.start) % self.every < (self.count or 0)
         return self.count is None or index < self.start + self.count
 
     def describe(self) -> str:
@@ -112,6 +120,8 @@ class FaultSpec:
             parts.append(f"start={self.start}")
         if self.count is not None:
             parts.append(f"count={self.count}")
+        if self.every is not None:
+            parts.append(f"every={self.every}")
         if self.direction != "tx":
             parts.append(f"dir={self.direction}")
         for key, value in self.params:
@@ -196,8 +206,10 @@ _NUMBER_KEYS: Mapping[str, tuple[Callable[..., object], float, float]] = {
     "n": (_int, 1, 1_000),
     "dlc": (_int, 0, 8),
     "max": (_int, 1, 10_000_000),
-    "byte": (_int, 2, 7),
+    "byte": (_int, 1, 7),
     "len": (_int, 1, 4),
+    "shift": (_int, 0, 31),
+    "width": (_int, 1, 32),
     "value": (_int, 0, 2**32 - 1),
 }
 
@@ -230,9 +242,17 @@ def _check_consistency(fault: FaultSpec, spec: str) -> None:
         length = int(fault.param("len"))  # type: ignore[call-overload]
         if byte + length > 8:
             raise _err(spec, f"stuck field bytes {byte}..{byte + length - 1} beyond byte 7")
+        shift = int(fault.param("shift"))  # type: ignore[call-overload]
+        width = fault.param("width")
+        width = 8 * length - shift if width is None else int(width)  # type: ignore[call-overload]
+        if byte == 1 and shift < 4:
+            raise _err(spec, "stuck byte=1 needs shift>=4: bits 8..11 are the alive counter "
+                             "(use the counter kind)")
+        if width < 1 or shift + width > 8 * length:
+            raise _err(spec, f"stuck bits {shift}..{shift + width - 1} outside the {length}-byte field")
         value = fault.param("value")
-        if value is not None and int(value) >= 1 << (8 * length):  # type: ignore[arg-type]
-            raise _err(spec, f"value={value} does not fit in {length} byte(s)")
+        if value is not None and int(value) >= 1 << width:  # type: ignore[arg-type]
+            raise _err(spec, f"value={value} does not fit in {width} bit(s)")
     if fault.kind == "flip" and "pos" in params and "bits" in params:
         raise _err(spec, "flip takes either bits= or pos=, not both")
 
@@ -247,7 +267,7 @@ def parse_fault(item: str, spec: str) -> FaultSpec:
     frame_ids: frozenset[int] = frozenset()
     if at:
         frame_ids = frozenset(parse_frame_id(tok, spec) for tok in frames_text.split("+"))
-    start, count, direction = 0, None, "tx"
+    start, count, every, direction = 0, None, None, "tx"
     params: dict[str, object] = {}
     seen: set[str] = set()
     if tail.strip():
@@ -263,6 +283,8 @@ def parse_fault(item: str, spec: str) -> FaultSpec:
                 start = _int(value, key, spec, 0)
             elif key == "count":
                 count = _int(value, key, spec, 1)
+            elif key == "every":
+                every = _int(value, key, spec, 2)
             elif key == "dir":
                 direction = value.lower()
                 if direction not in DIRECTIONS:
@@ -272,7 +294,9 @@ def parse_fault(item: str, spec: str) -> FaultSpec:
             else:
                 known = ", ".join(list(COMMON_KEYS) + list(KIND_KEYS[kind]))
                 raise _err(spec, f"{kind} has no parameter {key!r} (known: {known})")
-    fault = FaultSpec(kind, frame_ids, start, count, direction, tuple(sorted(params.items())))
+    if every is not None and (count is None or count >= every):
+        raise _err(spec, f"every={every} needs count=M with M < {every}")
+    fault = FaultSpec(kind, frame_ids, start, count, direction, tuple(sorted(params.items())), every)
     _check_consistency(fault, spec)
     return fault
 

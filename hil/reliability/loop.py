@@ -230,6 +230,8 @@ class Reaction:
     belief_error_cycles: int = 0  # cycles the controlling ECU used a force > 500 N off what was sent
     max_belief_error_n: float = 0.0  # largest |believed - sent| clamp force after injection, N
     # (both count only ACTIVE / DEGRADED cycles: in FAULT the ECU drives 0 V)
+    unwanted_drive_cycles: int = 0  # corner applied a voltage while the ECU's command said DriveEnable 0
+    lost_drive_cycles: int = 0  # ECU ACTIVE/DEGRADED commanding a voltage, corner applying 0 V
 
     def row(self) -> dict[str, object]:
         return self.__dict__.copy()
@@ -286,8 +288,12 @@ def measure_reaction(
     # and the force it holds is used for nothing
     in_control = np.isin(trace.ecu_state[k0:], (EcuState.ACTIVE.value, EcuState.DEGRADED.value))
     belief = np.abs(trace.ecu_force_raw[k0:] - trace.sent_force_raw[k0:]) * in_control
+    applied = trace.corner_voltage_raw[k0:] != 0
+    unwanted = applied & (trace.ecu_drive_enable[k0:] == 0)
+    lost = in_control & (trace.ecu_drive_enable[k0:] == 1) & (trace.ecu_voltage_raw[k0:] != 0) & ~applied
     return Reaction(
         spec, frame, k0, detect, reaction, reported, degraded, recovered, affected, e2e, dev,
         EcuState(int(trace.ecu_state[-1])).name,
         int((belief > BELIEF_TOLERANCE_N).sum()), float(belief.max()) if belief.size else 0.0,
+        int(unwanted.sum()), int(lost.sum()),
     )

@@ -77,6 +77,28 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("voltage command corrupted", "seed=6; flip@ECU_VoltageCmd:start=400",
                "corner rejects (WRONGCRC), watchdog 0 V within 3 cycles; ECU FAULT (actuator "
                "lost) at +20"),
+    Experiment("voltage commands lost from power-on", "drop@ECU_VoltageCmd",
+               "corner watchdog from power-on: WATCHDOG and 0 V in its 3rd silent cycle; "
+               "the ECU sees it in 2 MotorState reports -> FAULT (actuator lost) at +20"),
+    Experiment("voltage commands lost 3 of every 10", "drop@ECU_VoltageCmd:start=401,count=3,every=10",
+               "each episode trips the watchdog and the next MotorState reports it, even "
+               "when it ended before -> FAULT (actuator lost) at the 2nd report"),
+    Experiment("babbler on the command ID, ECU in FAULT",
+               "seed=8; babble@ECU_VoltageCmd:start=450,id=0x0A0,n=3,dlc=4,max=100000; "
+               "drop@CORNER_ClampForce:start=400",
+               "corner receive-rate check: no frame of an over-full cycle used; watchdog 0 V; "
+               "0 cycles of drive while the ECU commands DriveEnable 0"),
+    Experiment("driver FAULT in one MotorState report",
+               "stuck@CORNER_MotorState:start=40,count=1,byte=1,len=1,shift=4,width=4,value=4",
+               "FAULT + 0 V at once; back to ACTIVE after 20 healthy cycles with 2 good reports"),
+    Experiment("driver FAULT in every other MotorState report",
+               "stuck@CORNER_MotorState:start=40,count=1,every=2,byte=1,len=1,shift=4,width=4,value=4",
+               "FAULT + 0 V; no recovery run completes (it needs 2 good reports in a row): "
+               "stays in FAULT"),
+    Experiment("force stuck at 5 kN, one MotorState lost",
+               "stuck@CORNER_ClampForce:start=398,value=5000; drop@CORNER_MotorState:start=42,count=1",
+               "gradient check -> FAULT; the stuck value fails every stiffness check of a "
+               "recovery run, so it never completes; latched at the 2nd failed check"),
     Experiment("unrelated frames, 5.4x bus load", "seed=7; babble@CORNER_ClampForce:id=0x7F0,n=9,dlc=8,max=100000,s=10",
                "no effect: lockstep voltages identical to the fault-free run"),
 )
@@ -152,14 +174,15 @@ def markdown_table(rows: list[tuple[Experiment, Reaction, bool]]) -> str:
     lines = [
         "| fault | frames affected | detected after | safe state after | reported (ECU_Status) after "
         "| degraded after | recovered after | max force deviation | cycles on a wrong force "
-        "| design promise | reproduce |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| drive while the ECU says 0 | ECU drives, corner applies 0 | design promise | reproduce |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for exp, r, _same in rows:
         lines.append(
             f"| {exp.name} | {r.frames_affected} | {_cyc(r.detect_cycles)} | {_cyc(r.reaction_cycles)} "
             f"| {_cyc(r.reported_cycles)} | {_cyc(r.degraded_cycles)} | {_cyc(r.recovered_cycles)} "
-            f"| {r.max_force_dev_n:.0f} N | {r.belief_error_cycles} | {exp.expect} "
+            f"| {r.max_force_dev_n:.0f} N | {r.belief_error_cycles} | {r.unwanted_drive_cycles} "
+            f"| {r.lost_drive_cycles} | {exp.expect} "
             f"| `emb-hil faults loop --fault \"{exp.spec}\"` |"
         )
     return "\n".join(lines)

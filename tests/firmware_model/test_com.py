@@ -10,7 +10,7 @@ import pytest
 import firmware_model.com as com_module
 import firmware_model.e2e as e2e_module
 import firmware_model.frames as frames_module
-from firmware_model.com import Com, RxChannel, TxChannel
+from firmware_model.com import Com, RxChannel, RxResult, TxChannel
 from firmware_model.com_contract import load_contract
 from firmware_model.e2e import E2EStatus as S
 from firmware_model.frames import CanFrame
@@ -41,17 +41,87 @@ def test_one_ms_frame_missing_is_no_new_data_every_cycle() -> None:
     assert r.status == S.OKSOMELOST and r.valid
 
 
+def request_channel() -> tuple[RxChannel, TxChannel]:
+    layout = CONTRACT.frame("VCU_BrakeRequest")  # 10 ms frame
+    assert layout.cycle_time_ms == 10
+    return RxChannel(layout, 30), TxChannel(layout)
+
+
 def test_ten_ms_frame_checks_no_new_data_once_per_missed_slot() -> None:
-    rx = RxChannel(CONTRACT.frame("VCU_BrakeRequest"), 30)
-    tx = TxChannel(CONTRACT.frame("VCU_BrakeRequest"))
-    rx.cycle([tx.frame({}).data])
-    for _ in range(19):
+    """Gaps of 1, 2 and 3 missed 10 ms slots, each after frames on time: every missed
+    slot (not every empty cycle) is one NONEWDATA check, so MaxDeltaCounter grows by one
+    per missed slot and the no-new-data count is the number of slots missed; frames on
+    time in between reset both."""
+    rx, tx = request_channel()
+
+    def on_time(n: int) -> None:
+        """n frames on their period; each is OK (counter delta 1, nothing missed)."""
+        for _ in range(n):
+            r = rx.cycle([tx.frame({}).data])
+            assert r.status in (S.OK, S.INITIAL) and r.valid
+            for _ in range(9):
+                assert rx.cycle([]).status == S.NONEWDATA
+                assert rx.checker.no_new_or_repeated_data_counter == 0  # no slot missed yet
+            assert rx.checker.max_delta_counter == 1
+
+    def gap(slots: int, lost_frames: int) -> RxResult:
+        """``slots`` whole periods without a frame (after the 9 empty cycles of the last
+        on-time period), ``lost_frames`` counters skipped, then the next frame."""
+        for i in range(1, slots + 1):
+            for _ in range(10):
+                rx.cycle([])
+            assert rx.checker.no_new_or_repeated_data_counter == i, (slots, i)
+            assert rx.checker.max_delta_counter == 1 + i, (slots, i)
+        for _ in range(lost_frames):
+            tx.frame({})
+        return rx.cycle([tx.frame({}).data])
+
+    on_time(3)
+    r = gap(1, lost_frames=1)  # delta 2 <= 1 + 1 missed slot + 1
+    assert (r.status, rx.checker.lost_data, r.valid) == (S.OKSOMELOST, 1, True)
+    on_time(2)
+    r = gap(2, lost_frames=2)
+    assert (r.status, rx.checker.lost_data, r.valid) == (S.OKSOMELOST, 2, True)
+    on_time(2)
+    r = gap(1, lost_frames=2)  # delta 3: still inside the window widened by 1 slot
+    assert (r.status, rx.checker.lost_data, r.valid) == (S.OKSOMELOST, 2, True)
+    on_time(1)
+    r = gap(1, lost_frames=3)  # delta 4 > 1 + 1 + 1: one more lost than the slots allow
+    assert (r.status, r.valid, r.e2e_error) == (S.WRONGSEQUENCE, False, True)
+    assert rx.cycle([]).status == S.NONEWDATA
+    for _ in range(8):
         rx.cycle([])
-    assert rx.checker.no_new_or_repeated_data_counter == 1  # one slot (cycle 10) missed
-    for _ in range(2):
-        tx.frame({})  # frames of cycles 10 and 20 lost
-    r = rx.cycle([tx.frame({}).data])  # cycle 20: delta 3 accepted after 1 missed slot
-    assert r.status == S.OKSOMELOST and rx.checker.lost_data == 2
+    assert rx.cycle([tx.frame({}).data]).status == S.SYNC  # resynchronised, one SYNC
+    for _ in range(9):
+        rx.cycle([])
+    on_time(2)
+    r = gap(3, lost_frames=3)  # 3 slots > MaxNoNewOrRepeatedData: SYNC, SYNC, then OK
+    assert (r.status, r.valid) == (S.SYNC, False)
+    for expected in (S.SYNC, S.OK):
+        for _ in range(9):
+            rx.cycle([])
+        assert rx.cycle([tx.frame({}).data]).status == expected
+
+
+def test_missed_slot_count_restarts_at_every_frame_on_time() -> None:
+    """Frames at cycles 0 and 10 on time; the frame at cycle 20 skips 2 counters
+    (delta 3). No slot was missed since the frame at 10, so the window is delta 1..2:
+    WRONGSEQUENCE. (Counting the empty cycles since cycle 0 instead would see a missed
+    slot at cycle 11..20 and accept delta 3 as OKSOMELOST.)"""
+    rx, tx = request_channel()
+    statuses = []
+    for k in range(21):
+        if k in (0, 10):
+            frames = [tx.frame({}).data]
+        elif k == 20:
+            tx.frame({})
+            tx.frame({})  # two frames skipped by the sender: counter jump of 3
+            frames = [tx.frame({}).data]
+        else:
+            frames = []
+        statuses.append(rx.cycle(frames).status)
+    assert statuses[0] == S.INITIAL and statuses[10] == S.OK
+    assert statuses[20] == S.WRONGSEQUENCE and rx.checker.no_new_or_repeated_data_counter == 0
 
 
 def test_two_frames_in_one_cycle_newest_wins() -> None:

@@ -72,6 +72,27 @@ def test_watchdog_holds_2_cycles_then_0_volt(how: str) -> None:
     assert cc.watchdog_trips == 1
 
 
+@pytest.mark.parametrize("below", [-2401, -30_000])
+def test_voltage_below_the_dbc_range_is_a_range_error_and_never_applied(below: int) -> None:
+    """-24 V is VoltageCmd_MotorVoltage's DBC minimum (raw -2400): below it the frame is
+    a range error, like above +24 V: the last valid command is held for the 2 cycles of
+    the watchdog, then 0 V; at power-on nothing valid was received: 0 V."""
+    cc, ecu = CornerCom(), Ecu()
+    assert cc.receive(ecu.cmd(-2400)) == -2400  # the limit itself is valid
+    assert cc.receive(ecu.cmd(-700)) == -700 and cc.driver_status == DriverStatus.ACTIVE
+    applied = []
+    for _ in range(5):
+        applied.append((cc.receive(ecu.cmd(below)), cc.driver_status))
+        assert cc.last_rx.range_error and cc.last_rx.values is None and cc.last_rx.invalid_frame
+    assert applied[:2] == [(-700, DriverStatus.ACTIVE)] * 2
+    assert applied[2:] == [(0, DriverStatus.WATCHDOG)] * 3
+    # from power-on: never applied, nothing to hold
+    cc, ecu = CornerCom(), Ecu()
+    for _ in range(3):
+        assert cc.receive(ecu.cmd(below)) == 0 and cc.last_rx.range_error
+        assert cc.driver_status != DriverStatus.ACTIVE
+
+
 def test_watchdog_recovery_needs_3_valid_frames_after_sync() -> None:
     cc, ecu = CornerCom(), Ecu()
     cc.receive(ecu.cmd(300))
@@ -102,7 +123,32 @@ def test_driver_fault_is_0_volt_and_reported() -> None:
     ms = DB.decode_message(0xC0, frames[1].data, decode_choices=False)
     assert ms["MotorState_DriverStatus"] == DriverStatus.FAULT
     cc.driver_fault = False
-    assert cc.receive(ecu.cmd(1000)) == 1000  # the run of valid frames continued meanwhile
+    # valid commands during the FAULT do not count: a fresh recovery run after it
+    n = CornerComConfig().recovery_frames
+    assert [cc.receive(ecu.cmd(1000)) for _ in range(n)] == [0] * (n - 1) + [1000]
+
+
+@pytest.mark.parametrize("during_fault", ["crc", "missing"])
+def test_leaving_driver_fault_needs_the_recovery_run_before_it_drives(during_fault: str) -> None:
+    """The commands during the driver FAULT are corrupted (or lost), so no run of valid
+    commands survives it: once ``driver_fault`` is cleared the driver stays at 0 V until
+    ``recovery_frames`` consecutive valid commands have arrived (after a lost period the
+    E2E check first reports SYNC twice: those frames are not valid commands)."""
+    n = CornerComConfig().recovery_frames
+    cc, ecu = CornerCom(), Ecu()
+    assert cc.receive(ecu.cmd(800)) == 800 and cc.driver_status == DriverStatus.ACTIVE
+    cc.driver_fault = True
+    for _ in range(5):
+        frames = ecu.cmd(800, corrupt=True) if during_fault == "crc" else []
+        assert cc.receive(frames) == 0 and cc.driver_status == DriverStatus.FAULT
+    cc.driver_fault = False
+    sync_frames = 0 if during_fault == "crc" else 2
+    applied = []
+    for _ in range(sync_frames + n + 2):
+        applied.append(cc.receive(ecu.cmd(800)))
+        assert cc.driver_status != DriverStatus.FAULT
+    assert applied == [0] * (sync_frames + n - 1) + [800] * 3
+    assert cc.driver_status == DriverStatus.ACTIVE
 
 
 def test_sensor_frames_every_cycle_and_motor_state_every_10th() -> None:

@@ -96,6 +96,20 @@ def test_long_gap_gives_two_sync_frames() -> None:
     assert got == [S.INITIAL, S.NONEWDATA, S.NONEWDATA, S.NONEWDATA, S.SYNC, S.SYNC, S.OK]
 
 
+def test_repeated_frames_count_toward_no_new_data_and_start_the_sync_run() -> None:
+    """SWS_E2E_00146: a REPEATED frame increments NoNewOrRepeatedDataCounter like a
+    NONEWDATA slot. Three repeats exceed MaxNoNewOrRepeatedData (2): the next new frame
+    is SYNC, one more SYNC (SyncCounterInit 1), then OK. Two repeats do not."""
+    config = cfg()
+    got = run(P02Checker(config), [1, 1, 1, 1, 2, 3, 4], config)
+    assert got == [S.INITIAL, S.REPEATED, S.REPEATED, S.REPEATED, S.SYNC, S.SYNC, S.OK]
+    got = run(P02Checker(config), [1, 1, 1, 2, 3], config)
+    assert got == [S.INITIAL, S.REPEATED, S.REPEATED, S.OK, S.OK]
+    # repeats and empty slots add up in the same counter: 2 + 1 > 2
+    got = run(P02Checker(config), [1, 1, 1, None, 2, 3, 4], config)
+    assert got == [S.INITIAL, S.REPEATED, S.REPEATED, S.NONEWDATA, S.SYNC, S.SYNC, S.OK]
+
+
 def test_counter_wraps_15_to_0_as_ok() -> None:
     config = cfg()
     assert run(P02Checker(config), [14, 15, 0, 1], config) == [S.INITIAL, S.OK, S.OK, S.OK]

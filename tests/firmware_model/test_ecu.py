@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cantools
 import pytest
 
@@ -189,6 +191,42 @@ def test_e2e_and_range_flags_are_reported() -> None:
     assert b.status["Status_FltForceE2E"] == 0 and b.status["Status_FltForceRange"] == 0
 
 
+@pytest.mark.parametrize("spindle_raw", [-30_001, -32_768])
+def test_spindle_position_below_its_dbc_range_is_a_range_error(spindle_raw: int) -> None:
+    """MotorState_SpindlePos is [-3|3] mm (raw -30 000..30 000, 0.1 um): a frame below
+    -3 mm is a COM range error, not used (driver status not taken from it, no stiffness
+    check) and reported as Status_FltMotorStateInvalid; -3 mm itself is valid."""
+    assert CONTRACT.frame("CORNER_MotorState").signal("MotorState_SpindlePos").valid_min == -30_000
+    b = Bench()
+    b.to_active()  # cycles 0..9
+    b.cycle()  # 10: valid MotorState; status frame sent, latched flags cleared
+    assert b.status["Status_FltMotorStateInvalid"] == 0
+    b.run(9)  # 11..19
+    checks_before = (b.ecu.stiffness_errors, b.ecu.model_force_raw)
+
+    def motor_state(spindle: int, driver: DriverStatus) -> CanFrame:
+        return b.senders.transmit("CORNER_MotorState", {
+            "MotorState_DriverStatus": int(driver), "MotorState_SpindlePos": spindle})
+
+    # cycle 20: the out-of-range frame (reporting FAULT: it must not be believed)
+    frames = b.frames(20, motor=False) + [motor_state(spindle_raw, DriverStatus.FAULT)]
+    out = b.ecu.step(frames)
+    motor = b.ecu.rx["CORNER_MotorState"]
+    assert motor.status.name == "OK" and motor.range_error and motor.values is None
+    assert motor.invalid_frame and not motor.e2e_error
+    assert b.ecu.driver_status == DriverStatus.ACTIVE and b.ecu.state == EcuState.ACTIVE
+    assert (b.ecu.stiffness_errors, b.ecu.model_force_raw) == checks_before
+    status = DB.decode_message(0x180, out[1].data, scaling=False, decode_choices=False)
+    assert status["Status_FltMotorStateInvalid"] == 1  # in the status frame of this cycle
+    assert status["Status_FltDriverFault"] == 0 and status["Status_EcuState"] == EcuState.ACTIVE
+    b.run(10)  # 21..30: valid MotorState at 30
+    assert b.status["Status_FltMotorStateInvalid"] == 0  # latched flag cleared after sending
+    # the lower limit itself is in range
+    b.run(9)
+    b.ecu.step(b.frames(40, motor=False) + [motor_state(-30_000, DriverStatus.ACTIVE)])
+    assert b.ecu.rx["CORNER_MotorState"].valid and not b.ecu.rx["CORNER_MotorState"].range_error
+
+
 def test_active_to_fault_when_motor_state_is_missing_30_cycles() -> None:
     b = Bench()
     b.to_active()  # last MotorState in cycle 0
@@ -296,6 +334,35 @@ def test_degraded_holds_200_cycles_then_releases_at_20_n_per_cycle() -> None:
     assert b.status["Status_ForceRequest"] == 0 and b.status["Status_EcuState"] == EcuState.DEGRADED
 
 
+def test_a_second_degraded_episode_holds_its_request_for_the_full_hold_time_again() -> None:
+    """The hold counter restarts per episode: after a first DEGRADED episode that went
+    past its hold into the release ramp, the request comes back (ACTIVE), is lost
+    again, and the second episode holds the new last valid request for the full
+    ``degraded_hold_cycles`` before it ramps down at ``degraded_release_n_per_cycle``."""
+    hold, rate = CFG.degraded_hold_cycles, CFG.degraded_release_n_per_cycle
+    b = Bench()
+    b.to_active(request_n=8000, force_n=1000)
+    assert b.run(21, request=False)[-1] == EcuState.DEGRADED  # episode 1 entered (cycle 30)
+    b.run(hold + 50, request=False)
+    assert b.ecu.state == EcuState.DEGRADED and b.ecu.request_in_use_raw < 8000  # ramping
+    b.request_n = 6000
+    states = b.run(60)  # SYNC, SYNC, then the recovery run
+    assert states[-1] == EcuState.ACTIVE and b.ecu.request_in_use_raw == 6000
+    b.run(5)
+    episode: list[int] = []
+    state = b.ecu.state
+    while state != EcuState.DEGRADED:  # request frames lost from here on
+        assert state == EcuState.ACTIVE and b.ecu.cycle < 1000
+        state = b.cycle(request=False)
+    episode.append(b.ecu.request_in_use_raw)  # the entry cycle is degraded cycle 0
+    for _ in range(hold + 3):
+        assert b.cycle(request=False) == EcuState.DEGRADED
+        episode.append(b.ecu.request_in_use_raw)
+        assert b.ctrl.inputs[-1] == b.ecu.request_in_use_raw - 1000
+    assert episode[:hold] == [6000] * hold
+    assert episode[hold:] == [6000 - rate, 6000 - 2 * rate, 6000 - 3 * rate, 6000 - 4 * rate]
+
+
 def test_degraded_to_active_after_3_valid_request_frames() -> None:
     """After a 3-slot gap the E2E check reports SYNC twice, then 3 valid frames."""
     b = Bench()
@@ -322,18 +389,58 @@ def test_degraded_recovery_run_is_broken_by_an_invalid_frame() -> None:
 
 
 # ----------------------------------------------------------------------------- determinism, config
-def test_bit_identical_for_identical_inputs() -> None:
-    def trace() -> list[bytes]:
-        b = Bench()
-        out = []
-        for k in range(300):
-            b.request_n = 0 if k < 50 else 12_000
-            b.force_n = min(k * 37, 50_000)
-            frames = b.frames(k, force=k % 97 != 5, request=k % 130 != 0)
-            out += [f.data for f in b.ecu.step(frames)]
-        return out
+def _trace() -> list[bytes]:
+    """Every payload the ECU sends over 300 cycles of a fixed input sequence (start-up,
+    a request step at 50, ramping force, a lost force frame every 97 cycles and a lost
+    request frame every 130): ECU_VoltageCmd every cycle, ECU_Status every 10th."""
+    b = Bench()
+    out = []
+    for k in range(300):
+        b.request_n = 0 if k < 50 else 12_000
+        b.force_n = min(k * 37, 50_000)
+        frames = b.frames(k, force=k % 97 != 5, request=k % 130 != 0)
+        out += [f.data for f in b.ecu.step(frames)]
+    return out
 
-    assert trace() == trace()
+
+_TRACE_IN_A_FRESH_PROCESS = """
+import importlib.util, json, sys
+import firmware_model
+spec = importlib.util.spec_from_file_location("ecu_trace_under_test", sys.argv[1])
+module = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(module)
+print(json.dumps({"package": firmware_model.__file__, "trace": [d.hex() for d in module._trace()]}))
+"""
+
+
+def test_bit_identical_for_identical_inputs(tmp_path: Path) -> None:
+    """The same inputs give the same frames byte for byte: in this process (after
+    whatever ran before it: a global, a cache or a shared contract mutated by an earlier
+    run would show) and in two fresh interpreters with different hash seeds (an
+    iteration over a set or a hash-ordered structure in the task path would show)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    import firmware_model
+
+    here = _trace()
+    assert len(here) == 300 + 30
+    voltages = {d for d in here if len(d) == 4}
+    assert len(voltages) > 100  # a real run: commands change (not all-zero frames)
+    package_root = str(Path(firmware_model.__file__).resolve().parent.parent)
+    for seed in ("0", "4242"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_root, env.get("PYTHONPATH")]))
+        proc = subprocess.run([sys.executable, "-c", _TRACE_IN_A_FRESH_PROCESS, __file__],
+                              cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
+                              check=False)
+        assert proc.returncode == 0, proc.stderr
+        fresh = json.loads(proc.stdout.splitlines()[-1])
+        assert Path(fresh["package"]).resolve() == Path(firmware_model.__file__).resolve()
+        assert [bytes.fromhex(d) for d in fresh["trace"]] == here, f"PYTHONHASHSEED={seed}"
+    assert _trace() == here  # and again in this process, after the first run
 
 
 def test_frames_of_unknown_ids_are_ignored() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import random
 
 import cantools
+import pytest
 
 from firmware_model.com import Com
 from firmware_model.com_contract import DEFAULT_DBC_PATH, DriverStatus, EcuState, load_contract
@@ -172,9 +173,12 @@ def test_fault_is_left_only_when_the_driver_no_longer_reports_watchdog() -> None
     assert states == [EcuState.FAULT] * len(states) and safe_output(rig)
     assert rig.ecu.force_valid_run >= CFG.fault_recovery_frames
     rig.driver = DriverStatus.DISABLED  # what the corner reports when it gets our 0 V frames
-    states = rig.to_next_report()
+    # the healthy run starts after the last WATCHDOG report: 20 cycles later, at the
+    # second good report, it is complete (FAULT -> READY -> ACTIVE in that cycle)
+    states = rig.to_next_report() + rig.to_next_report()
+    assert len(states) == CFG.fault_recovery_frames
     assert states[:-1] == [EcuState.FAULT] * (len(states) - 1)
-    assert states[-1] == EcuState.ACTIVE  # FAULT -> READY -> ACTIVE in the cycle of the report
+    assert states[-1] == EcuState.ACTIVE
     assert rig.voltage["VoltageCmd_DriveEnable"] == 1
 
 
@@ -440,9 +444,53 @@ def test_check_is_skipped_without_a_force_sample_accepted_in_the_same_cycle() ->
     assert rig.ecu.stiffness_errors == 0 and rig.ecu.stiffness_fail_run == 0
 
 
-def test_latched_sensor_failure_before_ready_goes_to_fault() -> None:
-    rig = Rig()
+def _latched_in_init(rig: Rig) -> tuple[list[EcuState], list[int]]:
+    """Power-on with the corner's driver in FAULT (the ECU cannot leave INIT) and the
+    force sensor contradicting the spindle: 10 kN measured, released brake. Runs until
+    the cycle after the latch (the stiffness_fault_checks-th failed check, one check
+    per MotorState frame); every output on the way must be the safe one. Returns the
+    states and the Status_EcuState of the status frames sent on the way."""
+    rig.driver = DriverStatus.FAULT
     rig.force_n = 10_000
-    rig.spindle_raw = spindle_raw_for(0)  # released brake, sensor says 10 kN
-    states = rig.run(10 * CFG.stiffness_fault_checks + 5)
-    assert states[-1] == EcuState.FAULT and rig.ecu.force_sensor_failed
+    rig.spindle_raw = spindle_raw_for(0)
+    states, reported = [], []
+    for _ in range(10 * (CFG.stiffness_fault_checks - 1) + 2):
+        states.append(rig.step())
+        assert safe_output(rig), rig.ecu.cycle
+        if rig.ecu.cycle % 10 == 1:  # the status frame of this cycle
+            reported.append(rig.status["Status_EcuState"])
+    return states, reported
+
+
+def test_latched_sensor_failure_before_ready_goes_to_fault() -> None:
+    """INIT -> FAULT directly: the ECU is in INIT (driver fault) while the failed
+    stiffness checks accumulate, and the latch moves it to FAULT in the cycle of the
+    last needed check, without passing through READY or ACTIVE."""
+    rig = Rig()
+    assert rig.ecu.state == EcuState.INIT
+    states, reported = _latched_in_init(rig)
+    n_init = 10 * (CFG.stiffness_fault_checks - 1)  # the last needed check is in cycle n_init
+    assert states == [EcuState.INIT] * n_init + [EcuState.FAULT] * 2
+    assert rig.ecu.force_sensor_failed and rig.ecu.stiffness_errors == CFG.stiffness_fault_checks
+    # on the bus: INIT in every status frame before, FAULT in the one of cycle n_init
+    assert reported == [EcuState.INIT] * (CFG.stiffness_fault_checks - 1) + [EcuState.FAULT]
+    assert rig.status["Status_FltForcePlausibility"] == 1 and rig.status["Status_FltDriverFault"] == 1
+
+
+@pytest.mark.parametrize("spindle_after", ["contradicting", "consistent"])
+def test_stiffness_failure_latched_in_init_keeps_fault_after_the_driver_recovers(spindle_after: str) -> None:
+    """INIT -> FAULT with a driver FAULT from power-on and the stiffness check failing;
+    the driver then recovers (reports DISABLED, as it does on our 0 V frames) and every
+    frame is valid for far longer than any recovery run: the ECU stays in FAULT with
+    DriveEnable 0, whether the spindle still contradicts the force or now matches it."""
+    rig = Rig()
+    assert _latched_in_init(rig)[0][-1] == EcuState.FAULT
+    rig.driver = DriverStatus.DISABLED
+    if spindle_after == "consistent":
+        rig.spindle_raw = None
+    for _ in range(10 * CFG.fault_recovery_frames):
+        assert rig.step() == EcuState.FAULT
+        assert safe_output(rig), rig.ecu.cycle
+    assert rig.ecu.sensors_healthy() and rig.ecu.force_valid_run >= CFG.fault_recovery_frames
+    assert rig.ecu.driver_status == DriverStatus.DISABLED and rig.ecu.force_sensor_failed
+    assert rig.status["Status_EcuState"] == EcuState.FAULT and rig.status["Status_FltDriverFault"] == 0

@@ -13,14 +13,20 @@ from firmware_model.fuzzy_fixed import FixedFuzzyController, quantity_formats
 FORBIDDEN_CALLS = {"float", "round", "abs", "divmod", "pow", "complex"}
 
 
-def _step_tree() -> ast.FunctionDef:
-    source = textwrap.dedent(inspect.getsource(FixedFuzzyController.step))
-    return ast.parse(source).body[0]
+def _step_source() -> str:
+    return textwrap.dedent(inspect.getsource(FixedFuzzyController.step))
 
 
-def test_step_source_has_no_float_literal_true_division_power_or_float_call():
+def _step_tree(source: str | None = None) -> ast.FunctionDef:
+    return ast.parse(_step_source() if source is None else source).body[0]
+
+
+def float_operations(tree: ast.AST) -> list[str]:
+    """The integer-only check of the step path: everything in ``tree`` that is (or may
+    be) float arithmetic: float literals, true division, power, any call, and the
+    names of float helpers / float libraries."""
     offending = []
-    for node in ast.walk(_step_tree()):
+    for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and isinstance(node.value, float):
             offending.append(f"float literal {node.value}")
         if isinstance(node, (ast.BinOp, ast.AugAssign)) and isinstance(node.op, (ast.Div, ast.Pow)):
@@ -29,13 +35,37 @@ def test_step_source_has_no_float_literal_true_division_power_or_float_call():
             offending.append(f"call at line {node.lineno}")  # no calls at all: pure int ops
         if isinstance(node, ast.Name) and node.id in FORBIDDEN_CALLS | {"math", "np", "numpy"}:
             offending.append(node.id)
-    assert offending == []
+    return offending
 
 
-def test_the_ast_check_catches_a_float_operation():
-    bad = ast.parse("def step(self, e):\n    return int(e / 2.0)\n").body[0]
-    kinds = {type(n).__name__ for n in ast.walk(bad)}
-    assert {"Call", "BinOp"} <= kinds  # what the check above rejects
+def test_step_source_has_no_float_literal_true_division_power_or_float_call():
+    assert float_operations(_step_tree()) == []
+
+
+#: one-line float mutations of the real step source: (line as it is, line mutated)
+FLOAT_MUTATIONS = {
+    "true division": ("index = offset >> shift", "index = offset / (1 << shift)"),
+    "augmented true division": ("offset -= self._split", "offset /= 1"),
+    "power": ("index = offset >> shift", "index = offset // 2 ** shift"),
+    "float literal": ("frac = offset & self._fine_mask", "frac = (offset & self._fine_mask) * 1.0"),
+    "float call": ("e = force_error_raw", "e = float(force_error_raw)"),
+    "round": ("v = (acc + half) >> out_shift", "v = (acc + half) >> out_shift if acc else round(acc)"),
+    "math library": ("values = self._values", "values = self._values if math else None"),
+}
+
+
+@pytest.mark.parametrize("kind", list(FLOAT_MUTATIONS))
+def test_the_ast_check_catches_a_float_operation(kind: str):
+    """The check above, applied to the real step source: it passes as it is and fails
+    for each one-line float mutation of it (so it is not vacuous)."""
+    source = _step_source()
+    assert float_operations(_step_tree(source)) == []
+    line, mutated_line = FLOAT_MUTATIONS[kind]
+    assert source.count(line) >= 1, f"the step source no longer has {line!r}: update the mutation"
+    mutated = source.replace(line, mutated_line, 1)
+    tree = _step_tree(mutated)
+    assert isinstance(tree, ast.FunctionDef) and tree.name == "step"
+    assert float_operations(tree) != [], kind
 
 
 def test_loaded_state_used_by_step_is_integers_only():
