@@ -31,9 +31,10 @@ Receive path of one frame type (an :class:`RxChannel`), per cycle:
    is range checked against the DBC's [min|max]; one signal out of range makes the
    whole frame invalid (``range_error``). A frame whose CRC is right but whose counter
    makes it unusable (REPEATED, WRONGSEQUENCE, SYNC) is unpacked and range checked
-   too, and the newest such frame's raw values are reported as ``unsequenced_values``:
-   the receiver may act on them only in the safe direction (the corner applies a
-   DriveEnable 0 at once), never as a valid frame.
+   too. The raw values of every frame of the cycle with a right CRC, length and range,
+   usable or refused for its counter, are reported as ``crc_valid_values`` (in order
+   of arrival): the receiver may act on them only in the safe direction (the corner
+   stops the motor when any of them says DriveEnable 0), never as a valid frame.
 4. ``cycles_since_valid`` counts task cycles since the last valid frame (0 = a valid
    frame this cycle). ``timed_out`` is ``cycles_since_valid >= timeout_cycles``. At
    start-up nothing has been received yet, so the channel starts timed out.
@@ -90,9 +91,9 @@ class RxResult:
     cycles_since_valid: int
     timed_out: bool
     rate_error: bool = False  # receive rate exceeded (see step 0): none of them used
-    # raw signals of the newest frame with a right CRC, length and range whose counter
-    # made it unusable (REPEATED, WRONGSEQUENCE, SYNC); None otherwise (step 3)
-    unsequenced_values: dict[str, int] | None = None
+    # raw signals of every frame this cycle with a right CRC, length and range, usable
+    # or refused for its counter (REPEATED, WRONGSEQUENCE, SYNC), in arrival order (step 3)
+    crc_valid_values: tuple[dict[str, int], ...] = ()
 
     @property
     def valid(self) -> bool:
@@ -143,7 +144,7 @@ class RxChannel:
         length_errors = 0
         checked = 0
         rate_error = False
-        unsequenced = None
+        crc_valid: list[dict[str, int]] = []
         if self.burst_frames is not None:
             allowance = min(self.rate_allowance_units + RATE_REFILL_UNITS, self.rate_cap_units)
             cost = len(payloads) * self.rate_cost_units
@@ -161,13 +162,14 @@ class RxChannel:
                     range_error = True
                 else:
                     values = raw
+                    crc_valid.append(raw)
             else:
                 if status in ERROR_STATUSES:
                     e2e_error = True
                 if status in _SEQUENCE_STATUSES:
                     raw = layout.unpack(data)
                     if not layout.out_of_range(raw):
-                        unsequenced = raw
+                        crc_valid.append(raw)
         if checked:
             self.cycles_without_frame = 0
         else:
@@ -188,7 +190,7 @@ class RxChannel:
         return RxResult(
             layout.name, status, values, len(payloads), e2e_error, range_error,
             length_errors, self.cycles_since_valid,
-            self.cycles_since_valid >= self.timeout_cycles, rate_error, unsequenced,
+            self.cycles_since_valid >= self.timeout_cycles, rate_error, tuple(crc_valid),
         )
 
 

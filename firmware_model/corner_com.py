@@ -26,10 +26,12 @@ of every signal (|voltage| <= 24 V). Driver states (the DBC's DriverStatus):
   leaves FAULT, once cleared, like WATCHDOG: after ``recovery_frames`` consecutive
   valid commands received after the fault cleared (those during it do not count).
 
-A command the E2E check cannot use for its counter alone (REPEATED, WRONGSEQUENCE,
-SYNC: right CRC, length and range) still counts when it says DriveEnable = 0: the
-motor goes to 0 V in that cycle (a valid "stop" always wins over the counter, e.g. the
-first frames of an ECU after its reset). It never makes the motor drive.
+A stop always wins: when any command of the cycle with a right CRC, length and range
+says DriveEnable = 0, usable or refused for its counter alone (REPEATED, WRONGSEQUENCE,
+SYNC), the motor goes to 0 V in that cycle, whatever else arrived with it (the first
+frames of an ECU after its reset; a babbler's random frame that happens to pass the
+checks beside the ECU's genuine 0 V command). A frame refused for its counter never
+makes the motor drive.
 
 CORNER_MotorState reports the driver status of its cycle, except that a watchdog trip
 is never lost between two reports: if the watchdog tripped since the previous
@@ -197,9 +199,8 @@ class CornerCom:
             status = self._trip()
         else:
             status = self._commanded_status()
-        stop = rx.values is None and rx.unsequenced_values is not None and (
-            rx.unsequenced_values["VoltageCmd_DriveEnable"] == 0)
-        if stop:  # a CRC-valid "stop" whose counter the E2E check refused
+        stop = any(v["VoltageCmd_DriveEnable"] == 0 for v in rx.crc_valid_values)
+        if stop:  # a CRC-valid "stop" this cycle, even one refused for its counter
             self._cmd_enable = 0
             self._cmd_voltage_raw = 0
             if status == DriverStatus.ACTIVE:

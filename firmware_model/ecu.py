@@ -12,8 +12,10 @@ can happen in one cycle):
 1. READY/ACTIVE/DEGRADED -> FAULT: sensors not healthy, i.e. no valid and plausible
    CORNER_ClampForce for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState
    for ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT; or
-   the actuator is lost: ``driver_watchdog_fault_frames`` (2) consecutive valid
-   MotorState frames report the driver WATCHDOG while the ECU commands drive; or the
+   the actuator is lost: ``driver_watchdog_fault_frames`` (2) of the last
+   ``driver_watchdog_window_frames`` (4) valid MotorState frames report the driver
+   WATCHDOG while the ECU commands drive (the corner reports every trip, so episodes
+   of lost commands in every second period count too); or the
    force sensor has failed: ``stiffness_fault_checks`` (2) consecutive stiffness
    checks failed. That failure is *latched* until :meth:`EcuTask.reset` (power
    cycle): a sensor confirmed wrong is not trusted again because its value happens to
@@ -153,7 +155,9 @@ class EcuTask:
         self._force_reference = False  # a sample was accepted since reset (gradient reference)
         self.gradient_errors = 0  # COM-valid force samples rejected by the gradient check
         self.driver_status = DriverStatus.INIT
-        self.driver_watchdog_run = 0  # consecutive WATCHDOG reports while commanding drive
+        # the last driver_watchdog_window_frames valid MotorState reports, newest in bit 0:
+        # 1 = WATCHDOG while the ECU commanded drive
+        self._watchdog_window = 0
         self.fault_actuator_lost = False  # the present FAULT was entered for a lost actuator
         self.recovery_cycles = 0  # in FAULT: consecutive healthy cycles since entering it
         self.recovery_motor_frames = 0  # valid, healthy MotorState frames in that run
@@ -230,10 +234,9 @@ class EcuTask:
             self.driver_status = DriverStatus(motor.values["MotorState_DriverStatus"])
             # the report reflects the commands up to the previous cycle: count it only
             # when the ECU commanded drive then (self.drive_enable is still last cycle's)
-            if self.driver_status == DriverStatus.WATCHDOG and self.drive_enable:
-                self.driver_watchdog_run = _count_up(self.driver_watchdog_run)
-            else:
-                self.driver_watchdog_run = 0
+            lost = int(self.driver_status == DriverStatus.WATCHDOG and self.drive_enable == 1)
+            mask = (1 << cfg.driver_watchdog_window_frames) - 1
+            self._watchdog_window = ((self._watchdog_window << 1) | lost) & mask
         if motor.invalid_frame:
             self._latched["Status_FltMotorStateInvalid"] = 1
         stiffness_ok = True
@@ -295,9 +298,16 @@ class EcuTask:
         )
 
     def actuator_lost(self) -> bool:
-        """The corner's driver reported WATCHDOG in ``driver_watchdog_fault_frames``
-        consecutive valid MotorState frames while the ECU commanded drive."""
-        return self.driver_watchdog_run >= self.config.driver_watchdog_fault_frames
+        """The corner's driver reported WATCHDOG while the ECU commanded drive in
+        ``driver_watchdog_fault_frames`` (2) of the last ``driver_watchdog_window_frames``
+        (4) valid MotorState frames."""
+        return self.driver_watchdog_reports >= self.config.driver_watchdog_fault_frames
+
+    @property
+    def driver_watchdog_reports(self) -> int:
+        """WATCHDOG reports while commanding drive among the last
+        ``driver_watchdog_window_frames`` valid MotorState frames."""
+        return bin(self._watchdog_window).count("1")
 
     @property
     def rate_errors(self) -> dict[str, int]:

@@ -31,9 +31,14 @@ rx_burst_frames                   3      receive-rate check on every ECU input (
                                          a cycle beyond that -> none of its frames of
                                          that ID used (COM ``rate_error``, leaky bucket
                                          of firmware_model/com.py step 0); see below
-driver_watchdog_fault_frames      2      consecutive valid CORNER_MotorState frames
-                                         reporting DriverStatus WATCHDOG while the ECU
-                                         commands drive -> FAULT (frames, 1..10); see below
+driver_watchdog_fault_frames      2      valid CORNER_MotorState frames reporting
+                                         DriverStatus WATCHDOG while the ECU commands
+                                         drive, among the last
+                                         driver_watchdog_window_frames -> FAULT (frames,
+                                         1..10); see below
+driver_watchdog_window_frames     4      the window of valid CORNER_MotorState frames
+                                         over which those reports are counted (frames,
+                                         driver_watchdog_fault_frames..16)
 force_gradient_max_n_per_cycle  1500     largest plausible clamp-force change per task
                                          cycle (N/cycle = kN/s, 1..50 000); a step larger
                                          than this x cycles since the last accepted sample
@@ -60,14 +65,19 @@ Reasons for the safety-monitor values:
   extra frames per cycle (4 > 3) not one cycle is used; with 1 or 2 extra frames per
   cycle at most the first 2 cycles are used, then none: the channel times out
   (FAULT), the flood never feeds it. ``rx_burst_frames = 1`` gives the strict rule.
-* ``driver_watchdog_fault_frames = 2``: a single MotorState sample (every 10 ms) can
-  land in a short watchdog episode that the corner already ends itself (3 lost
-  commands: WATCHDOG at +2, driving again on the 5th valid frame, ~9 cycles); two
-  consecutive reports (>= 10 ms of 0 V while the ECU believes it brakes) are a lost
-  actuator. Worst-case latency from the corner's trip to FAULT: 20 cycles (second
-  report), FAULT on the bus with that cycle's ECU_Status. Only reports received while
-  the ECU commanded drive in the previous cycle count: before the first command the
-  corner reports INIT (firmware_model/corner_com.py), which never counts.
+* ``driver_watchdog_fault_frames = 2`` of ``driver_watchdog_window_frames = 4``: one
+  MotorState report (every 10 ms) can carry a short watchdog episode that the corner
+  already ends itself (3 lost commands: WATCHDOG at +2, driving again on the 5th valid
+  frame, ~9 cycles), so one report is only flagged (Status_FltDriverWatchdog). The
+  corner reports every trip since its previous report (firmware_model/corner_com.py),
+  so two reports with a trip within the last four (40 ms) mean the actuator keeps
+  losing commands: lost actuator, FAULT, whether the episodes are back to back, in
+  every period or in every second one. Worst-case latency from the first lost command
+  to FAULT: the 3-cycle watchdog plus two report periods (3 + 10 + 10 cycles), FAULT
+  on the bus with that cycle's ECU_Status. Only reports received while the ECU
+  commanded drive in the previous cycle count (shift in a 0 otherwise): a corner that
+  tripped before the ECU's first command (it runs its watchdog from power-on) reports
+  that trip once, which counts for nothing.
 * ``force_gradient_max_n_per_cycle = 1500``: the plant (plant/data/emb_default.toml)
   at the voltage limits changes the sampled clamp force by at most +367 N / -521 N
   per 1 ms (the cases that bound it: +-24 V bang-bang from the air gap up to 49 kN and
@@ -103,6 +113,7 @@ _MAX = {
     "status_period_cycles": 1000,
     "rx_burst_frames": 8,
     "driver_watchdog_fault_frames": 10,
+    "driver_watchdog_window_frames": 16,
     "fault_recovery_motor_frames": 10,
     "force_gradient_max_n_per_cycle": 50_000,
     "stiffness_tolerance_n": 50_000,
@@ -126,6 +137,7 @@ class EcuConfig:
     status_period_cycles: int = 10
     rx_burst_frames: int = 3
     driver_watchdog_fault_frames: int = 2
+    driver_watchdog_window_frames: int = 4
     force_gradient_max_n_per_cycle: int = 1500
     stiffness_tolerance_n: int = 1000
     stiffness_tolerance_rel_log2: int = 3
@@ -138,3 +150,7 @@ class EcuConfig:
                 raise InputError(f"EcuConfig.{f.name}: positive integer expected, got {value!r}")
             if f.name in _MAX and value > _MAX[f.name]:
                 raise InputError(f"EcuConfig.{f.name}: at most {_MAX[f.name]}, got {value!r}")
+        if self.driver_watchdog_window_frames < self.driver_watchdog_fault_frames:
+            raise InputError(
+                f"EcuConfig.driver_watchdog_window_frames: at least driver_watchdog_fault_frames "
+                f"({self.driver_watchdog_fault_frames}), got {self.driver_watchdog_window_frames}")

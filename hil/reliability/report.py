@@ -37,7 +37,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("force frames lost, 2 in a row", "drop@CORNER_ClampForce:start=400,count=2",
                "tolerated (timeout is 3 cycles)"),
     Experiment("force frames lost, burst of 5", "drop@CORNER_ClampForce:start=400,count=5",
-               "FAULT + 0 V on the 3rd missing cycle; recovery after 20 valid frames"),
+               "FAULT + 0 V on the 3rd missing cycle; recovery after 20 healthy cycles "
+               "with 2 good MotorState reports"),
     Experiment("force sensor silent", "drop@CORNER_ClampForce:start=400",
                "FAULT + 0 V within the 3-cycle sensor timeout"),
     Experiment("force frames 10 % random loss", "seed=1; drop@CORNER_ClampForce:start=400,p=0.1",
@@ -63,7 +64,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                "reaches the controller; the channel times out -> FAULT + 0 V"),
     Experiment("force sensor stuck at 5 kN", "stuck@CORNER_ClampForce:start=400,value=5000",
                "valid CRC, so E2E cannot see it; the gradient check rejects the 5 kN jump -> "
-               "FAULT + 0 V, latched"),
+               "FAULT + 0 V; every recovery run fails its stiffness checks; latched at the "
+               "2nd failed check"),
     Experiment("force sensor stuck at 11 kN (1 kN off)", "stuck@CORNER_ClampForce:start=400,value=11000",
                "plausible as a step; the stiffness check (force vs spindle position, every "
                "10 cycles) fails twice -> FAULT + 0 V, latched"),
@@ -83,6 +85,9 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("voltage commands lost 3 of every 10", "drop@ECU_VoltageCmd:start=401,count=3,every=10",
                "each episode trips the watchdog and the next MotorState reports it, even "
                "when it ended before -> FAULT (actuator lost) at the 2nd report"),
+    Experiment("voltage commands lost 3 of every 20", "drop@ECU_VoltageCmd:start=401,count=3,every=20",
+               "a trip in every second report: 2 WATCHDOG reports within the last 4 -> FAULT "
+               "(actuator lost)"),
     Experiment("babbler on the command ID, ECU in FAULT",
                "seed=8; babble@ECU_VoltageCmd:start=450,id=0x0A0,n=3,dlc=4,max=100000; "
                "drop@CORNER_ClampForce:start=400",

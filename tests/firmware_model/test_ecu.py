@@ -251,7 +251,7 @@ def test_one_driver_watchdog_report_is_flagged_but_not_a_fault() -> None:
     b.to_active()
     b.driver = DriverStatus.WATCHDOG
     assert b.cycle() == EcuState.ACTIVE
-    assert b.status["Status_FltDriverWatchdog"] == 1 and b.ecu.driver_watchdog_run == 1
+    assert b.status["Status_FltDriverWatchdog"] == 1 and b.ecu.driver_watchdog_reports == 1
 
 
 def test_ready_to_fault() -> None:
@@ -471,11 +471,18 @@ def test_bad_config_is_input_error(field: str, value: object) -> None:
 
 @pytest.mark.parametrize(("field", "limit"), [("status_period_cycles", 1000), ("rx_burst_frames", 8),
                                               ("driver_watchdog_fault_frames", 10),
+                                              ("driver_watchdog_window_frames", 16),
                                               ("force_gradient_max_n_per_cycle", 50_000)])
 def test_config_upper_bounds(field: str, limit: int) -> None:
-    assert getattr(EcuConfig(**{field: limit}), field) == limit
+    wide = {"driver_watchdog_window_frames": 16}  # room for the largest fault count
+    assert getattr(EcuConfig(**{**wide, field: limit}), field) == limit
     with pytest.raises(InputError, match=f"{field}: at most {limit}"):
-        EcuConfig(**{field: limit + 1})
+        EcuConfig(**{**wide, field: limit + 1})
+
+
+def test_the_watchdog_window_holds_the_fault_count() -> None:
+    with pytest.raises(InputError, match="driver_watchdog_window_frames: at least"):
+        EcuConfig(driver_watchdog_fault_frames=3, driver_watchdog_window_frames=2)
 
 
 def test_ecu_task_path_has_no_float() -> None:

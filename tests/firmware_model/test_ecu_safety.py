@@ -110,18 +110,32 @@ def test_consecutive_watchdog_reports_while_driving_give_fault_and_zero_volt() -
     assert rig.status["Status_EcuState"] == EcuState.FAULT and rig.status["Status_FltDriverWatchdog"] == 1
     assert rig.status["Status_FltActuatorLost"] == 1
     assert rig.ecu.sensors_healthy() and rig.ecu.actuator_lost()
-    rig.to_next_report()  # FAULT: no drive commanded, the reports stop counting ...
-    assert rig.ecu.state == EcuState.FAULT and rig.ecu.driver_watchdog_run == 0
+    for _ in range(CFG.driver_watchdog_window_frames):
+        rig.to_next_report()  # FAULT: no drive commanded, the reports stop counting ...
+    assert rig.ecu.state == EcuState.FAULT and rig.ecu.driver_watchdog_reports == 0
     assert rig.status["Status_FltActuatorLost"] == 1  # ... but the reason stays on the bus
 
 
-def test_a_report_without_watchdog_restarts_the_count() -> None:
+def test_watchdog_reports_count_over_a_window_of_reports() -> None:
+    """A trip in every second report period is a lost actuator too; trips further
+    apart than the window are single episodes the corner rode out."""
+    window = CFG.driver_watchdog_window_frames
     rig = Rig()
     rig.to_active()
-    for driver in [DriverStatus.WATCHDOG] * (N_WD - 1) + [DriverStatus.ACTIVE] + [DriverStatus.WATCHDOG] * (N_WD - 1):
-        rig.driver = driver
+    rig.driver = DriverStatus.WATCHDOG
+    assert rig.to_next_report()[-1] == EcuState.ACTIVE
+    rig.driver = DriverStatus.ACTIVE
+    for _ in range(window - 1):  # the trip leaves the window at its last report
         assert rig.to_next_report()[-1] == EcuState.ACTIVE
-    assert rig.ecu.driver_watchdog_run == N_WD - 1
+    assert rig.ecu.driver_watchdog_reports == 1
+    rig.to_next_report()
+    assert rig.ecu.driver_watchdog_reports == 0
+    # alternating: WATCHDOG, ACTIVE, WATCHDOG -> FAULT at the second trip's report
+    states = []
+    for driver in (DriverStatus.WATCHDOG, DriverStatus.ACTIVE, DriverStatus.WATCHDOG):
+        rig.driver = driver
+        states.append(rig.to_next_report()[-1])
+    assert states == [EcuState.ACTIVE, EcuState.ACTIVE, EcuState.FAULT]
 
 
 def test_invalid_motor_state_frames_neither_count_nor_reset() -> None:
@@ -136,7 +150,7 @@ def test_invalid_motor_state_frames_neither_count_nor_reset() -> None:
     bad = [CanFrame(f.arbitration_id, bytes([f.data[0] ^ 1]) + f.data[1:]) if f.arbitration_id == 0xC0 else f
            for f in rig.slow_frames(k)]
     rig.ecu.step([rig.force_frame()] + bad)  # corrupted report: WRONGCRC
-    assert rig.ecu.driver_watchdog_run == 1 and rig.ecu.state == EcuState.ACTIVE
+    assert rig.ecu.driver_watchdog_reports == 1 and rig.ecu.state == EcuState.ACTIVE
     states = rig.to_next_report()
     assert states[-1] == (EcuState.FAULT if N_WD == 2 else EcuState.ACTIVE)
 
@@ -151,14 +165,14 @@ def test_watchdog_reports_while_not_driving_do_not_count() -> None:
         rig.ecu.step([rig.force_frame()] + slow)
         frames_without_request.append(rig.ecu.state)
     assert frames_without_request == [EcuState.READY] * 60
-    assert rig.ecu.driver_watchdog_run == 0
+    assert rig.ecu.driver_watchdog_reports == 0
 
 
 def test_watchdog_report_in_the_first_cycle_does_not_count() -> None:
     """Cycle 0: nothing commanded before, whatever the corner reports."""
     rig = Rig()
     rig.driver = DriverStatus.WATCHDOG
-    assert rig.step() == EcuState.ACTIVE and rig.ecu.driver_watchdog_run == 0
+    assert rig.step() == EcuState.ACTIVE and rig.ecu.driver_watchdog_reports == 0
 
 
 def test_fault_is_left_only_when_the_driver_no_longer_reports_watchdog() -> None:
@@ -196,7 +210,7 @@ def _closed_loop(ecu: EcuTask, corner: CornerCom, cycles: int, lost: range = ran
             rx.append(vcu.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": 5000}))
         out = ecu.step(sorted(rx, key=lambda f: f.arbitration_id))
         states.append(ecu.state)
-        longest = max(longest, ecu.driver_watchdog_run)
+        longest = max(longest, ecu.driver_watchdog_reports)
         corner.receive([] if k in lost else out[:1])
     return states, longest
 

@@ -274,3 +274,38 @@ def test_a_frame_refused_for_its_counter_never_makes_the_motor_drive():
     refused = [corner.receive([after.transmit("ECU_VoltageCmd", {
         "VoltageCmd_DriveEnable": 1, "VoltageCmd_MotorVoltage": 2000})]) for _ in range(2)]
     assert refused == [0, 0]  # WRONGSEQUENCE, SYNC: a drive command needs the counter
+
+
+# ------------------------------------------------------------------ neighbours
+def test_command_loss_in_every_second_report_period_faults_the_ecu():
+    # trips at k % 20 == 3: the reports alternate WATCHDOG and ACTIVE
+    trace = closed_loop(500, lose_command=lambda k: k >= 100 and k % 20 in (1, 2, 3))
+    missed = commanded_but_not_applied(trace)
+    assert missed and max(missed) - 100 < DETECTION_CYCLES + 10
+    first_fault = trace["state"].index(EcuState.FAULT)
+    assert set(trace["state"][first_fault:]) == {EcuState.FAULT}
+
+
+def test_a_slow_babbler_never_drives_a_motor_the_ecu_holds_at_0v():
+    """Random frames beside the ECU's genuine DriveEnable 0 command in short bursts
+    (2, then 1, every 50 cycles) after which the receive-rate allowance refills, so the
+    first frames of every burst are checked: a random frame that passes CRC, counter
+    and range (about 1 in 2048) never outvotes the genuine stop."""
+    ecu_tx = Com(CONTRACT, {}, ["ECU_VoltageCmd"])
+    corner = CornerCom()
+    rng = np.random.default_rng(17)
+    driven = checked_random = passed_random = 0
+    for k in range(400_000):
+        frames = [ecu_tx.transmit("ECU_VoltageCmd", {"VoltageCmd_DriveEnable": 0,
+                                                     "VoltageCmd_MotorVoltage": 0})]
+        extra = {0: 2, 1: 1}.get(k % 50, 0)
+        frames += [CanFrame(VOLTAGE_ID, bytes(rng.integers(0, 256, 4, dtype=np.uint8)))
+                   for _ in range(extra)]
+        driven += corner.receive(frames) != 0
+        rx = corner.last_rx
+        if extra and not rx.rate_error:
+            checked_random += extra
+            passed_random += len(rx.crc_valid_values) - 1  # beside the genuine frame
+    assert checked_random > 10_000  # the random frames were really checked, not cut
+    assert passed_random > 0  # some passed every check: the stop rule was needed
+    assert driven == 0

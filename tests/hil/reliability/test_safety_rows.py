@@ -13,6 +13,8 @@ ROWS = {exp.name: exp for exp in EXPERIMENTS}
 #: the ECU's detection of a lost actuator: the watchdog (3 cycles) plus two MotorState
 #: reports (10 cycles apart) after the trip
 DETECTION_CYCLES = 3 + 10 * 3
+#: with a trip in every second report period, the second trip is one period later
+DETECTION_CYCLES_ALTERNATE = DETECTION_CYCLES + 10
 
 
 def _run(name: str):
@@ -20,11 +22,13 @@ def _run(name: str):
     return reaction, trace
 
 
-@pytest.mark.parametrize("name", ["voltage commands lost from power-on", "voltage commands lost 3 of every 10"])
+@pytest.mark.parametrize("name", ["voltage commands lost from power-on", "voltage commands lost 3 of every 10",
+                                  "voltage commands lost 3 of every 20"])
 def test_lost_commands_leave_no_drive_unapplied_beyond_the_detection_time(name):
     reaction, trace = _run(name)
     assert reaction.final_state == "FAULT"
-    assert reaction.lost_drive_cycles <= DETECTION_CYCLES
+    limit = DETECTION_CYCLES_ALTERNATE if name.endswith("every 20") else DETECTION_CYCLES
+    assert reaction.lost_drive_cycles <= limit
     assert reaction.unwanted_drive_cycles == 0
     first_fault = int(np.flatnonzero(trace.ecu_state == EcuState.FAULT.value)[0])
     assert (trace.ecu_state[first_fault:] == EcuState.FAULT.value).all()
