@@ -33,9 +33,9 @@ frames of an ECU after its reset; a babbler's random frame that happens to pass 
 checks beside the ECU's genuine 0 V command). A frame refused for its counter never
 makes the motor drive.
 
-CORNER_MotorState reports the driver status of its cycle, except that a watchdog trip
-is never lost between two reports: if the watchdog tripped since the previous
-MotorState, the frame says WATCHDOG (FAULT still wins over it). So the ECU sees every
+CORNER_MotorState reports the driver status of its cycle, except that no episode is
+lost between two reports: if the driver was in FAULT in any cycle since the previous
+MotorState, the frame says FAULT; else, if the watchdog tripped since then, WATCHDOG. So the ECU sees every
 episode of lost commands, even one that ends before the next report, and one episode
 that lasts across a report is still one episode (it is not reported again after it).
 
@@ -127,6 +127,7 @@ class CornerCom:
         self._valid_run = 0
         self.watchdog_trips = 0
         self._watchdog_since_report = False  # a watchdog trip since the last MotorState
+        self._fault_since_report = False  # a driver FAULT cycle since the last MotorState
         self._rx_cycles = 0  # receive cycles since power-on (saturating)
         self.last_rx = None
 
@@ -157,15 +158,17 @@ class CornerCom:
                     },
                 )
             )
-            self._watchdog_since_report = False
+            self._watchdog_since_report = self._fault_since_report = False
         self.cycle += 1
         return frames
 
     def reported_status(self) -> DriverStatus:
-        """The status the next CORNER_MotorState carries: WATCHDOG when the watchdog
-        tripped since the previous report, unless the driver is in FAULT; else the
-        driver status now."""
-        if self._watchdog_since_report and self.driver_status != DriverStatus.FAULT:
+        """The status the next CORNER_MotorState carries: FAULT when the driver was in
+        FAULT in any cycle since the previous report, else WATCHDOG when the watchdog
+        tripped since then, else the driver status now."""
+        if self._fault_since_report:
+            return DriverStatus.FAULT
+        if self._watchdog_since_report:
             return DriverStatus.WATCHDOG
         return self.driver_status
 
@@ -185,6 +188,7 @@ class CornerCom:
         if self.driver_fault:
             status = DriverStatus.FAULT
             self._valid_run = 0  # the recovery run starts once the fault has cleared
+            self._fault_since_report = True
         elif status in (DriverStatus.WATCHDOG, DriverStatus.FAULT):
             if self._valid_run >= self.config.recovery_frames:
                 status = self._commanded_status()

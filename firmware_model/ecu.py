@@ -13,9 +13,10 @@ can happen in one cycle):
    CORNER_ClampForce for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState
    for ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT; or
    the actuator is lost: ``driver_watchdog_fault_frames`` (2) of the last
-   ``driver_watchdog_window_frames`` (4) valid MotorState frames report the driver
-   WATCHDOG while the ECU commands drive (the corner reports every trip, so episodes
-   of lost commands in every second period count too); or the
+   ``driver_watchdog_window_frames`` (4) valid MotorState frames report a driver that
+   does not apply the drive the ECU commanded in the previous cycle (WATCHDOG, DISABLED
+   or INIT; the corner reports every trip, so episodes of lost commands in every second
+   period count too); or the
    force sensor has failed: ``stiffness_fault_checks`` (2) consecutive stiffness
    checks failed. That failure is *latched* until :meth:`EcuTask.reset` (power
    cycle): a sensor confirmed wrong is not trusted again because its value happens to
@@ -24,15 +25,21 @@ can happen in one cycle):
    tests/firmware_model/test_ecu_safety.py,
    ``test_stuck_force_against_a_moving_spindle_faults_at_the_nth_check_and_is_latched``).
    INIT -> FAULT as well when the failure is latched before READY.
-2. FAULT -> READY: ``fault_recovery_frames`` (20) consecutive *healthy cycles since
-   entering FAULT*, among them ``fault_recovery_motor_frames`` (2) valid MotorState
-   frames, and no latched force-sensor failure. A cycle is healthy when a force sample
-   was accepted in it (valid and plausible), MotorState is not timed out and its frame,
-   if one arrived, was valid, reported the driver neither FAULT nor WATCHDOG and, with
-   that cycle's force, passed the stiffness check. Any other cycle restarts the count,
-   so the cause of the FAULT must itself have been healthy for the whole run: a driver
-   FAULT in every other MotorState frame keeps the ECU in FAULT, and a silent
-   MotorState needs two good frames again.
+2. FAULT -> READY: a *recovery run* of ``fault_recovery_frames`` (20) healthy cycles
+   since entering FAULT, among them ``fault_recovery_motor_frames`` (2) valid MotorState
+   frames, no latched force-sensor failure and no lost actuator in the report window. A
+   cycle is healthy when a force sample was accepted in it (valid and plausible),
+   MotorState is not timed out and its frame, if one arrived, was valid, reported the
+   driver neither FAULT nor WATCHDOG and, with that cycle's force, passed the stiffness
+   check. A cycle with evidence against any of these (force timed out, a force frame
+   rejected, MotorState timed out or invalid, a bad report, a failed stiffness check)
+   restarts the run; a cycle without a force frame inside the force timeout (jitter)
+   neither counts nor restarts it. So the cause of the FAULT must itself have been
+   healthy for the whole run: a driver FAULT in every other MotorState frame keeps the
+   ECU in FAULT, and a silent MotorState needs two good frames again. A fault that keeps
+   coming back latches: the ``fault_retry_limit``-th (3rd) entry into FAULT within
+   ``fault_retry_window_cycles`` (1000) keeps the ECU in FAULT until :meth:`EcuTask.reset`
+   (no ACTIVE/FAULT oscillation under a persistent intermittent fault).
 3. INIT -> READY: sensors healthy.
 4. READY -> ACTIVE: brake request qualified.
 5. ACTIVE -> DEGRADED: request not qualified (no valid VCU_BrakeRequest for
@@ -101,6 +108,8 @@ ECU_INPUTS = (VCU_BRAKE_REQUEST, CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE)
 ECU_OUTPUTS = (ECU_VOLTAGE_CMD, ECU_STATUS)
 
 _RUNNING = frozenset({EcuState.ACTIVE, EcuState.DEGRADED})
+#: driver states that apply no commanded voltage (a FAULT report is a sensor fault)
+_NOT_DRIVING = frozenset({DriverStatus.WATCHDOG, DriverStatus.DISABLED, DriverStatus.INIT})
 _FRAME_CAP = 1_000_000
 
 
@@ -161,7 +170,9 @@ class EcuTask:
         self.fault_actuator_lost = False  # the present FAULT was entered for a lost actuator
         self.recovery_cycles = 0  # in FAULT: consecutive healthy cycles since entering it
         self.recovery_motor_frames = 0  # valid, healthy MotorState frames in that run
-        self._cycle_healthy = False  # this cycle's inputs, for the recovery run
+        self._recovery_evidence = 0  # this cycle's inputs for the recovery run: +1, 0, -1
+        self._fault_entries: tuple[int, ...] = ()  # cycles of the last FAULT entries
+        self.fault_latched = False  # latched: FAULT entered fault_retry_limit times too fast
         self._motor_ok_frame = False  # this cycle brought a valid, healthy MotorState
         self.stiffness_fail_run = 0  # consecutive failed stiffness checks
         self.stiffness_errors = 0  # failed stiffness checks since reset
@@ -234,7 +245,10 @@ class EcuTask:
             self.driver_status = DriverStatus(motor.values["MotorState_DriverStatus"])
             # the report reflects the commands up to the previous cycle: count it only
             # when the ECU commanded drive then (self.drive_enable is still last cycle's)
-            lost = int(self.driver_status == DriverStatus.WATCHDOG and self.drive_enable == 1)
+            # drive was commanded last cycle but the driver does not apply it: WATCHDOG
+            # (commands lost), DISABLED or INIT (it got no command to drive); a driver
+            # FAULT makes the sensors unhealthy instead
+            lost = int(self.drive_enable == 1 and self.driver_status in _NOT_DRIVING)
             mask = (1 << cfg.driver_watchdog_window_frames) - 1
             self._watchdog_window = ((self._watchdog_window << 1) | lost) & mask
         if motor.invalid_frame:
@@ -244,12 +258,14 @@ class EcuTask:
             stiffness_ok = self._check_stiffness(motor.values["MotorState_SpindlePos"])
         self._motor_ok_frame = motor.values is not None and stiffness_ok and self.driver_status not in (
             DriverStatus.FAULT, DriverStatus.WATCHDOG)
-        self._cycle_healthy = (
-            accepted
-            and not motor.timed_out
-            and not motor.invalid_frame
-            and (motor.values is None or self._motor_ok_frame)
-        )
+        # this cycle's evidence for a recovery run: +1 counts, -1 restarts, 0 neither (a
+        # cycle without a force frame inside the force timeout: bus jitter)
+        rejected = force.invalid_frame or (force.values is not None and not accepted)
+        if (self.force_timed_out or rejected or motor.timed_out or motor.invalid_frame
+                or (motor.values is not None and not self._motor_ok_frame)):
+            self._recovery_evidence = -1
+        else:
+            self._recovery_evidence = 1 if accepted else 0
 
         req = rx[VCU_BRAKE_REQUEST]
         if req.values is not None:
@@ -298,15 +314,16 @@ class EcuTask:
         )
 
     def actuator_lost(self) -> bool:
-        """The corner's driver reported WATCHDOG while the ECU commanded drive in
-        ``driver_watchdog_fault_frames`` (2) of the last ``driver_watchdog_window_frames``
-        (4) valid MotorState frames."""
+        """The corner's driver reported not driving (WATCHDOG, DISABLED, INIT) while
+        the ECU commanded drive in ``driver_watchdog_fault_frames`` (2) of the last
+        ``driver_watchdog_window_frames`` (4) valid MotorState frames."""
         return self.driver_watchdog_reports >= self.config.driver_watchdog_fault_frames
 
     @property
     def driver_watchdog_reports(self) -> int:
-        """WATCHDOG reports while commanding drive among the last
-        ``driver_watchdog_window_frames`` valid MotorState frames."""
+        """Reports of a driver not driving (WATCHDOG, DISABLED, INIT) while the ECU
+        commanded drive, among the last ``driver_watchdog_window_frames`` valid
+        MotorState frames."""
         return bin(self._watchdog_window).count("1")
 
     @property
@@ -327,6 +344,7 @@ class EcuTask:
             # commands drive, so the WATCHDOG reports stop counting (actuator_lost())
             self.fault_actuator_lost = self.actuator_lost()
             self.recovery_cycles = self.recovery_motor_frames = 0
+            self._count_fault_entry()
         elif state == EcuState.FAULT and self._recovered():
             state = EcuState.READY
             self.fault_actuator_lost = False
@@ -348,20 +366,31 @@ class EcuTask:
             state = EcuState.ACTIVE
         self.state = state
 
+    def _count_fault_entry(self) -> None:
+        """Remember when FAULT was entered; ``fault_retry_limit`` entries within
+        ``fault_retry_window_cycles`` latch it (a fault that keeps coming back)."""
+        cfg = self.config
+        self._fault_entries = (self._fault_entries + (self.cycle,))[-cfg.fault_retry_limit:]
+        if (len(self._fault_entries) == cfg.fault_retry_limit
+                and self.cycle - self._fault_entries[0] < cfg.fault_retry_window_cycles):
+            self.fault_latched = True  # until reset()
+
     def _recovered(self) -> bool:
         """In FAULT: count this cycle into the recovery run (or restart it); True once
         the run is complete (transition 2 of the module docstring)."""
         cfg = self.config
-        if self._cycle_healthy:
+        if self._recovery_evidence > 0:
             self.recovery_cycles = _count_up(self.recovery_cycles)
             self.recovery_motor_frames = min(
                 self.recovery_motor_frames + self._motor_ok_frame, _FRAME_CAP)
-        else:
+        elif self._recovery_evidence < 0:
             self.recovery_cycles = self.recovery_motor_frames = 0
         return (
             self.recovery_cycles >= cfg.fault_recovery_frames
             and self.recovery_motor_frames >= cfg.fault_recovery_motor_frames
             and not self.force_sensor_failed
+            and not self.fault_latched
+            and not self.actuator_lost()
             and self.sensors_healthy()
         )
 

@@ -18,6 +18,9 @@ fault_recovery_frames            20      consecutive healthy cycles since enteri
                                          check passed) to leave FAULT
 fault_recovery_motor_frames       2      valid, healthy CORNER_MotorState frames in
                                          that run (frames, 1..10)
+fault_retry_limit                 3      entries into FAULT within
+fault_retry_window_cycles      1000      cycles that latch FAULT until reset
+                                         (entries 2..10; cycles 1..60 000)
 request_recovery_frames           3      consecutive valid VCU_BrakeRequest frames to
                                          re-qualify the request after a request timeout
 degraded_hold_cycles            200      DEGRADED: hold the last valid request this long
@@ -115,6 +118,8 @@ _MAX = {
     "driver_watchdog_fault_frames": 10,
     "driver_watchdog_window_frames": 16,
     "fault_recovery_motor_frames": 10,
+    "fault_retry_limit": 10,
+    "fault_retry_window_cycles": 60_000,
     "force_gradient_max_n_per_cycle": 50_000,
     "stiffness_tolerance_n": 50_000,
     "stiffness_tolerance_rel_log2": 16,
@@ -131,6 +136,8 @@ class EcuConfig:
     request_timeout_cycles: int = 30
     fault_recovery_frames: int = 20
     fault_recovery_motor_frames: int = 2
+    fault_retry_limit: int = 3
+    fault_retry_window_cycles: int = 1000
     request_recovery_frames: int = 3
     degraded_hold_cycles: int = 200
     degraded_release_n_per_cycle: int = 20
@@ -150,6 +157,8 @@ class EcuConfig:
                 raise InputError(f"EcuConfig.{f.name}: positive integer expected, got {value!r}")
             if f.name in _MAX and value > _MAX[f.name]:
                 raise InputError(f"EcuConfig.{f.name}: at most {_MAX[f.name]}, got {value!r}")
+        if self.fault_retry_limit < 2:
+            raise InputError(f"EcuConfig.fault_retry_limit: at least 2, got {self.fault_retry_limit}")
         if self.driver_watchdog_window_frames < self.driver_watchdog_fault_frames:
             raise InputError(
                 f"EcuConfig.driver_watchdog_window_frames: at least driver_watchdog_fault_frames "

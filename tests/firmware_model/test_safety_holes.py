@@ -309,3 +309,130 @@ def test_a_slow_babbler_never_drives_a_motor_the_ecu_holds_at_0v():
     assert checked_random > 10_000  # the random frames were really checked, not cut
     assert passed_random > 0  # some passed every check: the stop rule was needed
     assert driven == 0
+
+
+def _force_drive_enable_0(frame: CanFrame) -> CanFrame:
+    """The command as a sender-side fault would leave it: DriveEnable held at 0 before
+    the E2E protection (CRC recomputed, counter live), so E2E cannot see it."""
+    from firmware_model.e2e import p02_crc
+
+    layout = CONTRACT.frame("ECU_VoltageCmd")
+    raw = layout.unpack(frame.data)
+    raw["VoltageCmd_DriveEnable"] = 0
+    data = layout.pack(raw)
+    data[0] = p02_crc(data, layout.data_id_list)
+    return CanFrame(frame.arbitration_id, bytes(data))
+
+
+def test_a_driver_that_reports_disabled_while_the_ecu_drives_is_a_lost_actuator():
+    ecu, corner = EcuTask(PController()), CornerCom()
+    vcu = Com(CONTRACT, {}, ["VCU_BrakeRequest"])
+    readings = SensorReadings(2000.0)
+    states, missed = [], []
+    for k in range(300):
+        rx = corner.transmit(readings)
+        if k % 10 == 0:
+            rx.append(vcu.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": 5000}))
+        out = ecu.step(sorted(rx, key=lambda f: f.arbitration_id))
+        cmd = out[:1] if k < 100 else [_force_drive_enable_0(out[0])]
+        applied = corner.receive(cmd)
+        states.append(ecu.state)
+        if ecu.state == EcuState.ACTIVE and ecu.drive_enable and ecu.voltage_raw and applied == 0:
+            missed.append(k)
+    assert corner.driver_status == DriverStatus.DISABLED
+    first_fault = states.index(EcuState.FAULT)
+    assert missed and missed[0] >= 100 and first_fault - 100 < DETECTION_CYCLES
+    # it retries (the window clears in FAULT) and latches at the fault_retry_limit-th entry
+    entries = [k for k in range(1, 300) if states[k] == EcuState.FAULT != states[k - 1]]
+    assert len(entries) == CFG.fault_retry_limit and ecu.fault_latched
+    assert set(states[entries[-1]:]) == {EcuState.FAULT}
+    assert len(missed) <= CFG.fault_retry_limit * DETECTION_CYCLES
+
+
+def test_recovery_is_delayed_not_restarted_by_jitter_of_the_force_frames():
+    """After a transient FAULT, force frames 1 cycle late now and then (0 frames, then
+    2 in the next cycle): the recovery run waits in those cycles instead of restarting."""
+    rng = np.random.default_rng(21)
+    rig = SensorSenders()
+    for _ in range(100):
+        rig.step()
+
+    def cycle(deliver: int, pending: list[CanFrame]) -> EcuState:
+        pending.append(rig.tx.transmit("CORNER_ClampForce", {"ClampForce_Measured": rig.force_n}))
+        frames = []
+        if deliver:
+            frames, pending[:] = list(pending), []
+        if rig.k % 10 == 0:
+            frames.append(rig.tx.transmit("CORNER_MotorState", {
+                "MotorState_DriverStatus": int(DriverStatus.ACTIVE),
+                "MotorState_SpindlePos": spindle_raw_for(rig.force_n)}))
+            frames.append(rig.tx.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": 5000}))
+        rig.ecu.step(sorted(frames, key=lambda f: f.arbitration_id))
+        rig.k += 1
+        return rig.ecu.state
+
+    pending: list[CanFrame] = []
+    for _ in range(3):  # 3 force frames lost: FAULT
+        rig.tx.transmit("CORNER_ClampForce", {"ClampForce_Measured": rig.force_n})
+        cycle(0, [])
+    assert rig.ecu.state == EcuState.FAULT
+    states, late = [], False
+    for _ in range(200):
+        late = not late and rng.random() < 0.33  # never two late cycles in a row
+        states.append(cycle(0 if late else 1, pending))
+    assert EcuState.ACTIVE in states
+    assert states.index(EcuState.ACTIVE) < 3 * CFG.fault_recovery_frames
+
+
+def test_a_lost_actuator_is_not_recovered_while_its_reports_are_in_the_window():
+    # two episodes, FAULT at the second report; with the reports still in the window the
+    # ECU must not go back to ACTIVE (and so not FAULT again) in the next cycles
+    trace = closed_loop(400, lose_command=lambda k: 95 <= k <= 97 or 105 <= k <= 107)
+    states = trace["state"]
+    first_fault = states.index(EcuState.FAULT)
+    entries = sum(1 for a, b in zip(states, states[1:]) if a != EcuState.FAULT and b == EcuState.FAULT)
+    assert entries == 1
+    assert EcuState.ACTIVE in states[first_fault:]  # it does recover once the window is clean
+
+
+def test_a_driver_fault_between_two_reports_is_reported():
+    corner = CornerCom()
+    ecu_tx = Com(CONTRACT, {}, ["ECU_VoltageCmd"])
+    layout = CONTRACT.frame("CORNER_MotorState")
+    readings = SensorReadings(2000.0)
+    reports = []
+    for k in range(60):
+        frames = corner.transmit(readings)
+        if k % 10 == 0:
+            reports.append(layout.unpack(frames[1].data)["MotorState_DriverStatus"])
+        corner.driver_fault = k % 10 == 1  # one cycle of driver FAULT after each report
+        corner.receive([ecu_tx.transmit("ECU_VoltageCmd", {"VoltageCmd_DriveEnable": 1,
+                                                           "VoltageCmd_MotorVoltage": 100})])
+    assert reports[0] == DriverStatus.INIT
+    assert set(reports[1:]) == {DriverStatus.FAULT}
+
+
+def test_a_fault_that_keeps_coming_back_latches():
+    """3 force frames lost in every 25: each burst is a FAULT the ECU recovers from;
+    the 3rd entry within 1 s latches the FAULT (no ACTIVE/FAULT oscillation)."""
+    rig = SensorSenders()
+    for _ in range(100):
+        rig.step()
+    states = []
+    for k in range(1000):
+        if k % 25 < 3:  # the corner's frame of this cycle is lost
+            rig.tx.transmit("CORNER_ClampForce", {"ClampForce_Measured": rig.force_n})
+            frames = []
+            if rig.k % 10 == 0:
+                frames = [rig.tx.transmit("CORNER_MotorState", {
+                    "MotorState_DriverStatus": int(DriverStatus.ACTIVE),
+                    "MotorState_SpindlePos": spindle_raw_for(rig.force_n)}),
+                    rig.tx.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": 5000})]
+            rig.ecu.step(sorted(frames, key=lambda f: f.arbitration_id))
+            rig.k += 1
+            states.append(rig.ecu.state)
+        else:
+            states.append(rig.step())
+    entries = [k for k in range(1, len(states)) if states[k] == EcuState.FAULT != states[k - 1]]
+    assert len(entries) == CFG.fault_retry_limit
+    assert rig.ecu.fault_latched and set(states[entries[-1]:]) == {EcuState.FAULT}
