@@ -4,28 +4,52 @@
 strict mode and turns every frame into an integer :class:`~firmware_model.frames.FrameLayout`.
 It also checks what the COM layer relies on and that a DBC cannot express on its own:
 
+* one frame per identifier and per name (cantools' strict mode only logs a warning
+  for either and keeps both frames, one of them shadowed in its lookup tables);
 * 11-bit identifiers, DLC <= 8, Intel byte order, offset 0;
-* E2E profile 2 layout: a ``*_CRC`` signal at bit 0 (8 bits) and a ``*_Counter`` signal
-  at bit 8 (4 bits); a message attribute ``E2E_DataIDList`` with 16 bytes;
-* ``GenMsgCycleTime`` > 0 (every frame is cyclic);
-* each signal's [min|max] is a whole number of LSBs and fits its bit field.
+* signals inside the DLC and not overlapping (cantools' strict mode raises for both;
+  the message names the signals and the frame);
+* E2E profile 2: ``E2E_Profile "P02"``, a ``*_CRC`` signal at bit 0 (8 bits) and a
+  ``*_Counter`` signal at bit 8 (4 bits); a message attribute ``E2E_DataIDList`` with
+  16 bytes;
+* ``GenMsgCycleTime`` a whole number of ms > 0 (every frame is cyclic, scheduled by
+  the 1 ms ECU task) and a multiple of the ECU_VoltageCmd cycle (the task period,
+  :func:`period_cycles`);
+* each signal's [min|max] is a whole number of LSBs and fits its bit field;
+* nothing else cantools warns about while parsing (its warnings become errors).
 
 Anything wrong raises :class:`~firmware_model.errors.InputError` with one line naming
-the file and the problem.
+the file and the problem. Text taken from the file (names, attribute strings, parser
+messages) and the path are passed through :func:`printable`: no control character or
+terminal escape sequence of a file reaches an error line.
+
+:func:`check_e2e_lengths` (``emb-hil dbc check``) also compares each frame's DLC with
+the E2E length the DBC declares for it. It is not part of loading, so that a what-if
+copy of the contract with another DLC still loads (e.g. for its bus load).
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
 from enum import IntEnum
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 from firmware_model.errors import InputError
-from firmware_model.frames import MAX_CLASSIC_DLC, MAX_STANDARD_ID, FrameLayout, SignalLayout
+from firmware_model.frames import (
+    MAX_CLASSIC_DLC,
+    MAX_STANDARD_ID,
+    FrameLayout,
+    SignalLayout,
+)
 from firmware_model.scaling import RawScaling
 
 #: The bus contract as package data: ``firmware_model/dbc/emb.dbc`` is a symlink to the
@@ -34,6 +58,8 @@ from firmware_model.scaling import RawScaling
 DEFAULT_DBC_PATH = (Path(__file__).resolve().parent / "dbc" / "emb.dbc").resolve()
 DEFAULT_BAUDRATE = 500_000
 MAX_CYCLE_TIME_MS = 65_535
+TASK_PERIOD_MS = 1     # the ECU task: every GenMsgCycleTime is a whole number of its periods
+E2E_PROFILE = "P02"    # the one E2E profile the COM layer implements (firmware_model/e2e.py)
 
 # frame names of the contract (architecture.md)
 ECU_VOLTAGE_CMD = "ECU_VoltageCmd"
@@ -102,6 +128,17 @@ class Contract:
             self.frame(name)
 
 
+MAX_ECHO_CHARS = 240  # longest piece of a file's text quoted in an error line
+
+
+def printable(text: object, limit: int = MAX_ECHO_CHARS) -> str:
+    """``text`` safe to print on one line: every non-printable character (controls,
+    ESC, DEL, C1, format and separator characters) as its Python escape (``\\x1b``,
+    ``\\n``, ``\\u202e``), at most ``limit`` characters (then ``...``)."""
+    out = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in str(text))
+    return out if len(out) <= limit else out[: limit - 3] + "..."
+
+
 def _exact(value: float) -> Fraction:
     return Fraction(repr(float(value)))
 
@@ -122,28 +159,41 @@ def _data_id_list(path: str, name: str, message) -> tuple[int, ...]:  # type: ig
     except ValueError:
         raise InputError(f"{path}: {name}: E2E_DataIDList is not a list of integers") from None
     if len(ids) != 16 or any(not 0 <= d <= 0xFF for d in ids):
-        raise InputError(f"{path}: {name}: E2E_DataIDList needs 16 bytes, got {text!r}")
+        raise InputError(f"{path}: {name}: E2E_DataIDList needs 16 bytes, got '{printable(text)}'")
     return ids
 
 
 def _layout(path: str, message) -> tuple[FrameLayout, dict[tuple[str, str], RawScaling]]:  # type: ignore[no-untyped-def]
-    name = message.name
+    """One frame's layout; ``path`` is the (printable) file name for the messages."""
+    name = printable(message.name)
     if message.is_extended_frame or not 0 <= message.frame_id <= MAX_STANDARD_ID:
         raise InputError(f"{path}: {name}: not an 11-bit identifier ({message.frame_id:#x})")
     if getattr(message, "is_fd", False) or not 2 <= message.length <= MAX_CLASSIC_DLC:
         raise InputError(f"{path}: {name}: DLC {message.length} is not classic CAN 2..8")
-    if not message.cycle_time or message.cycle_time <= 0:
-        raise InputError(f"{path}: {name}: GenMsgCycleTime missing or not positive")
-    if message.cycle_time > MAX_CYCLE_TIME_MS:
-        raise InputError(f"{path}: {name}: GenMsgCycleTime {message.cycle_time} ms is over {MAX_CYCLE_TIME_MS} ms")
+    attrs = message.dbc.attributes if message.dbc is not None else {}
+    cycle = message.cycle_time
+    if not cycle or cycle <= 0:
+        given = (f"{printable(attrs['GenMsgCycleTime'].value)} ms is not positive"
+                 if "GenMsgCycleTime" in attrs else "missing")
+        raise InputError(f"{path}: {name}: GenMsgCycleTime {given}: every frame of the contract "
+                         "is cyclic")
+    if cycle > MAX_CYCLE_TIME_MS:
+        raise InputError(f"{path}: {name}: GenMsgCycleTime {cycle} ms is over {MAX_CYCLE_TIME_MS} ms")
+    if cycle != int(cycle):
+        raise InputError(f"{path}: {name}: GenMsgCycleTime {cycle} ms is not a multiple of the "
+                         f"{TASK_PERIOD_MS} ms ECU task")
     if len(message.senders) != 1:
-        raise InputError(f"{path}: {name}: needs exactly one sender, has {message.senders}")
+        raise InputError(f"{path}: {name}: needs exactly one sender, has {printable(message.senders)}")
+    profile = attrs["E2E_Profile"].value if "E2E_Profile" in attrs else ""
+    if profile != E2E_PROFILE:
+        raise InputError(f"{path}: {name}: E2E_Profile is '{printable(profile)}', the COM layer "
+                         f"implements '{E2E_PROFILE}' only")
     signals = []
     scalings: dict[tuple[str, str], RawScaling] = {}
     crc = counter = None
     n_bits = 8 * message.length
     for sig in message.signals:
-        where = f"{name}.{sig.name}"
+        where = f"{name}.{printable(sig.name)}"
         if sig.byte_order != "little_endian":
             raise InputError(f"{path}: {where}: only Intel (little-endian) signals are supported")
         if not (1 <= sig.length <= 64 and 0 <= sig.start and sig.start + sig.length <= n_bits):
@@ -181,14 +231,14 @@ def _layout(path: str, message) -> tuple[FrameLayout, dict[tuple[str, str], RawS
                 raise InputError(f"{path}: {where}: E2E P02 counter must be unsigned 8|4")
             counter = sig.name
         signals.append(layout)
-        scalings[(name, sig.name)] = RawScaling(
+        scalings[(message.name, sig.name)] = RawScaling(
             sig.name, sig.unit or "", float(sig.scale), layout.raw_min, layout.raw_max,
             layout.valid_min, layout.valid_max,
         )
     if crc is None or counter is None:
         raise InputError(f"{path}: {name}: E2E needs a *_CRC signal at 0|8 and a *_Counter at 8|4")
     frame = FrameLayout(
-        name=name,
+        name=message.name,
         frame_id=message.frame_id,
         dlc=message.length,
         cycle_time_ms=int(message.cycle_time),
@@ -207,7 +257,7 @@ def load_contract(dbc_path: str | Path | None = None) -> Contract:
     try:
         resolved = path.resolve(strict=True)
     except OSError as err:
-        raise InputError(f"{path}: cannot read DBC ({err.strerror or err})") from None
+        raise InputError(f"{printable(path)}: cannot read DBC ({printable(err.strerror or err)})") from None
     return _load_cached(str(resolved), resolved.stat().st_mtime_ns)
 
 
@@ -233,48 +283,170 @@ def frame_ids(dbc_path: str | Path | None = None) -> dict[str, int]:
 MAX_DBC_BYTES = 1_000_000
 _SG_FIELD = re.compile(r"^\s*SG_\s.*?:\s*(\d+)\s*\|\s*(\d+)\s*@")
 _BO_LINE = re.compile(r"^\s*BO_\s+\d+\s+\S+?\s*:\s*(\d+)")
+# cantools truncates an INT attribute's value (2.5 -> 2), so the literal is checked here
+_CYCLE_VALUE = re.compile(r'^\s*BA_(?:DEF_DEF_)?\s+"GenMsgCycleTime"\s+(?:BO_\s+(\d+)\s+)?([^;\s]+)\s*;')
 
 
 def _prescan(path: str) -> None:
     """Reject what would make the parser allocate without bound (a 2^32-bit signal,
-    a huge DLC, a huge file) before cantools sees it."""
+    a huge DLC, a huge file) and what it would silently round (a GenMsgCycleTime of
+    2.5 ms) before cantools sees it."""
+    where = printable(path)
     with open(path, "rb") as fh:
         raw = fh.read(MAX_DBC_BYTES + 1)
     if len(raw) > MAX_DBC_BYTES:
-        raise InputError(f"{path}: larger than {MAX_DBC_BYTES} bytes, not a bus contract")
+        raise InputError(f"{where}: larger than {MAX_DBC_BYTES} bytes, not a bus contract")
     for lineno, line in enumerate(raw.decode("cp1252", errors="replace").splitlines(), start=1):
         m = _SG_FIELD.match(line)
         if m and (int(m.group(1)) >= 512 or not 1 <= int(m.group(2)) <= 64):
-            raise InputError(f"{path}: line {lineno}: signal bit field {m.group(1)}|{m.group(2)} is impossible on CAN")
+            raise InputError(f"{where}: line {lineno}: signal bit field {m.group(1)}|{m.group(2)} is impossible on CAN")
         m = _BO_LINE.match(line)
         if m and int(m.group(1)) > 64:
-            raise InputError(f"{path}: line {lineno}: DLC {m.group(1)} is impossible on CAN")
+            raise InputError(f"{where}: line {lineno}: DLC {m.group(1)} is impossible on CAN")
+        m = _CYCLE_VALUE.match(line)
+        if m:
+            try:
+                value = Decimal(m.group(2))
+            except InvalidOperation:
+                continue  # not a number: cantools reports the syntax
+            if value.is_finite() and value != value.to_integral_value():
+                frame = f"frame ID {m.group(1)}" if m.group(1) else "default"
+                raise InputError(f"{where}: line {lineno}: GenMsgCycleTime {printable(m.group(2))} ms "
+                                 f"({frame}) is not a multiple of the {TASK_PERIOD_MS} ms ECU task")
+
+
+class _Captured(logging.Handler):
+    """Collects the log records of cantools' loggers while one file is parsed."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+@contextmanager
+def _cantools_warnings() -> Iterator[list[logging.LogRecord]]:
+    """Capture cantools' warnings (duplicate frames, ...) instead of letting them reach
+    stderr; the caller turns them into errors."""
+    logger = logging.getLogger("cantools")
+    handler = _Captured()
+    saved = (logger.level, logger.propagate)
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING)
+    logger.propagate = False
+    try:
+        yield handler.records
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(saved[0])
+        logger.propagate = saved[1]
+
+
+def _parser_message(err: BaseException) -> str:
+    """cantools' message for a file it refused, on one line and printable."""
+    cause = getattr(err, "e_dbc", None) or err  # UnsupportedDatabaseFormatError wraps it
+    text = re.sub(r"\s*\n\s*", " ", str(cause).strip())
+    return printable(text) if text else f"{type(cause).__name__} while parsing"
+
+
+def _check_unique(where: str, messages) -> None:  # type: ignore[no-untyped-def]
+    """One frame per name and per identifier (cantools only warns and shadows one)."""
+    by_name: dict[str, Any] = {}
+    by_id: dict[tuple[int, bool], Any] = {}
+    for message in messages:
+        other = by_name.get(message.name)
+        if other is not None:
+            raise InputError(f"{where}: frame name {printable(message.name)} is defined twice "
+                             f"(IDs {other.frame_id:#05x} and {message.frame_id:#05x})")
+        by_name[message.name] = message
+        key = (message.frame_id, bool(message.is_extended_frame))
+        other = by_id.get(key)
+        if other is not None:
+            raise InputError(f"{where}: frames {printable(other.name)} and {printable(message.name)} "
+                             f"have the same ID {message.frame_id:#05x}")
+        by_id[key] = message
+
+
+def _check_cycles(where: str, frames: list[FrameLayout]) -> None:
+    """Every frame's cycle a whole number of ECU_VoltageCmd cycles (the task period)."""
+    task = next((f for f in frames if f.name == ECU_VOLTAGE_CMD), None)
+    if task is None:
+        return  # Contract.require names the missing frame
+    for frame in frames:
+        if frame.cycle_time_ms % task.cycle_time_ms:
+            raise InputError(
+                f"{where}: {printable(frame.name)}: GenMsgCycleTime {frame.cycle_time_ms} ms is not a "
+                f"multiple of the {ECU_VOLTAGE_CMD} cycle ({task.cycle_time_ms} ms, the ECU task period)")
+
+
+@lru_cache(maxsize=8)
+def _parse(path: str, _mtime_ns: int):  # type: ignore[no-untyped-def]
+    """The prescanned file parsed by cantools in strict mode, and its warnings."""
+    import cantools  # start-up only; the task path never touches cantools
+
+    _prescan(path)
+    with _cantools_warnings() as records:
+        try:
+            db = cantools.database.load_file(path, database_format="dbc", strict=True)
+        except Exception as err:  # cantools raises many types; all mean "bad DBC"
+            raise InputError(f"{printable(path)}: not a valid DBC: {_parser_message(err)}") from None
+    return db, tuple(printable(r.getMessage()) for r in records)
 
 
 @lru_cache(maxsize=8)
 def _load_cached(path: str, _mtime_ns: int) -> Contract:
-    import cantools  # start-up only; the task path never touches cantools
-
-    _prescan(path)
-    try:
-        db = cantools.database.load_file(path, database_format="dbc", strict=True)
-    except Exception as err:  # cantools raises many types; all mean "bad DBC"
-        cause = getattr(err, "e_dbc", None) or err  # UnsupportedDatabaseFormatError wraps it
-        text = str(cause).strip()
-        first = text.splitlines()[0] if text else f"{type(cause).__name__} while parsing"
-        raise InputError(f"{path}: not a valid DBC: {first}") from None
+    where = printable(path)
+    db, warnings = _parse(path, _mtime_ns)
     if not db.messages:
-        raise InputError(f"{path}: the DBC defines no frames")
+        raise InputError(f"{where}: the DBC defines no frames")
+    _check_unique(where, db.messages)
     baudrate = DEFAULT_BAUDRATE
     attrs = db.dbc.attributes if db.dbc is not None else {}
     if "Baudrate" in attrs:
         baudrate = int(attrs["Baudrate"].value)
     if not 10_000 <= baudrate <= 1_000_000:
-        raise InputError(f"{path}: Baudrate {baudrate} is not a classic CAN bit rate")
+        raise InputError(f"{where}: Baudrate {baudrate} is not a classic CAN bit rate")
     frames = []
     scalings: dict[tuple[str, str], RawScaling] = {}
     for message in db.messages:
-        frame, sc = _layout(path, message)
+        frame, sc = _layout(where, message)
         frames.append(frame)
         scalings.update(sc)
+    _check_cycles(where, frames)
+    if warnings:
+        raise InputError(f"{where}: cantools warns: {warnings[0]}")
     return Contract(path=path, baudrate=baudrate, frames=tuple(frames), scalings=scalings)
+
+
+_CRC_SPAN = re.compile(r"over\s+bytes\s+1\s*\.\.\s*(\d+)", re.IGNORECASE)
+
+
+def check_e2e_lengths(dbc_path: str | Path | None = None) -> None:
+    """Raise InputError unless every frame's DLC is the E2E length the DBC declares.
+
+    Profile 2 protects bytes 1..DLC-1 (CRC in byte 0). A DBC has no standard E2E
+    length field; it is declared by a frame attribute ``E2E_DataLength`` (bits, as
+    AUTOSAR's E2EP02Config DataLength) and/or the CRC signal's comment ("CRC-8H2F over
+    bytes 1..3", the form of dbc/emb.dbc). Each declaration present must match.
+    """
+    contract = load_contract(dbc_path)
+    where = printable(contract.path)
+    db, _ = _parse(contract.path, Path(contract.path).stat().st_mtime_ns)
+    for message in db.messages:
+        name, dlc = printable(message.name), message.length
+        attrs = message.dbc.attributes if message.dbc is not None else {}
+        if "E2E_DataLength" in attrs:
+            bits = attrs["E2E_DataLength"].value
+            if bits != 8 * dlc:
+                raise InputError(f"{where}: {name}: DLC {dlc} but E2E_DataLength {printable(bits)} bits "
+                                 f"(profile 2 protects the whole frame: {8 * dlc} bits)")
+        for sig in message.signals:
+            if not sig.name.endswith("_CRC"):
+                continue
+            m = _CRC_SPAN.search(str(sig.comment or ""))
+            if m and int(m.group(1)) != dlc - 1:
+                raise InputError(f"{where}: {name}: DLC {dlc} but the comment of {printable(sig.name)} "
+                                 f"declares the E2E CRC over bytes 1..{m.group(1)} (DLC "
+                                 f"{int(m.group(1)) + 1}); profile 2 covers bytes 1..{dlc - 1}")

@@ -43,6 +43,29 @@ real poles -850 and -150 1/s (current, rotor), -7 1/s (force build-up in contact
 the largest 1 ms / n below it is 1 ms / 64 = 15.625 us. Halving it moves the Fig. 4
 events by < 0.1 ms (tests/plant/test_step_convergence.py); 1.5 x dt_max diverges
 (tests/plant/test_step_size.py).
+
+A bounded number of steps per period
+------------------------------------
+A parameter set is only usable when this step stays within
+``MAX_STEPS_PER_PERIOD = 256`` RK4 steps per 1 ms period, i.e. a fastest mode
+``|lambda| <= 256 x 0.8 x 2.785 / 1 ms = 5.70e5 1/s`` (``max_stable_rate_per_s``):
+
+* cost per period: one RK4 step of the compiled model takes ~0.15 us, so 256 steps
+  are ~40 us, < 5 % of the 1 ms period on one core. The corner node shares two cores
+  with the ECU, VCU and recorder nodes and must finish its advance well inside the
+  period; at 64 steps the default set runs ~100 x faster than real time, at 256 the
+  margin is still > 20 x.
+* headroom: 256 = 4 x the default set's 64 steps, i.e. modes up to 4 x faster than the
+  default 22.5 kHz gear mode (a stiffness x 16 or an inertia / 16 on the fastest
+  element) are accepted. Beyond that the set is not a brake corner this model was
+  built for but a typo in a mass or a stiffness (1e-6 kg needs ~3e6 steps per period).
+* memory: the open loop (plant/openloop.py) stores every step, 13 float64 = 104 B,
+  so the bound caps it at 26.6 kB per simulated ms (21 MB for a 0.8 s profile); the
+  step count is the only allocation size a parameter set controls.
+
+``check_step(params)`` gives that figure (infinite when the linearisation overflows)
+for :func:`plant.params.check_physics`, which refuses a set beyond the bound when it
+is loaded and names the key to blame; ``choose_step_s`` refuses it as well.
 """
 
 from __future__ import annotations
@@ -50,16 +73,19 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 
+from firmware_model.errors import InputError
 from plant.model import N_STATES, pack_params, rhs
 from plant.params import PlantParams, load_params
 
 RK4_REAL_AXIS_LIMIT = 2.785   # |lambda| dt where RK4 loses stability on the negative real axis
 STEP_SAFETY = 0.8             # fraction of the stability limit actually used
 CONTROL_PERIOD_S = 1e-3       # the step must divide the ECU period
+MAX_STEPS_PER_PERIOD = 256    # most RK4 steps per control period a parameter set may need
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -216,12 +242,104 @@ def fastest_mode(params: PlantParams) -> tuple[float, str, complex]:
     return best
 
 
-def choose_step_s(params: PlantParams, period_s: float = CONTROL_PERIOD_S) -> float:
-    """Largest period/n below STEP_SAFETY x RK4's stability limit for the fastest mode."""
-    lam, _, _ = fastest_mode(params)
+def _steps_per_period(lam: float, period_s: float) -> int:
+    """RK4 steps per ``period_s`` (s) for a fastest mode ``lam`` = max|lambda| (1/s)."""
     dt_max = RK4_REAL_AXIS_LIMIT / lam
-    n = math.ceil(period_s / (STEP_SAFETY * dt_max) - 1e-9)
-    return period_s / n
+    return math.ceil(period_s / (STEP_SAFETY * dt_max) - 1e-9)
+
+
+def max_stable_rate_per_s(period_s: float = CONTROL_PERIOD_S,
+                          max_steps: int = MAX_STEPS_PER_PERIOD) -> float:
+    """Largest max|lambda| (1/s) that ``max_steps`` RK4 steps per ``period_s`` (s) integrate."""
+    return max_steps * STEP_SAFETY * RK4_REAL_AXIS_LIMIT / period_s
+
+
+@dataclass(frozen=True)
+class StepCheck:
+    """The stable-step figures of one parameter set at one control period.
+
+    ``rate_per_s`` is max|lambda| (1/s), ``math.inf`` when the linearised model is not
+    finite (an overflowing parameter); ``steps`` is the number of RK4 steps per period
+    it needs (``math.inf`` likewise); ``point`` the operating point of that mode.
+    """
+
+    rate_per_s: float
+    point: str
+    eigenvalue: complex
+    steps: float
+    period_s: float
+    max_steps: int
+
+    @property
+    def ok(self) -> bool:
+        """True when the set integrates within ``max_steps`` steps per period."""
+        return self.steps <= self.max_steps
+
+
+def _fastest_at(params: PlantParams, points: tuple[str, ...] | None = None
+                ) -> tuple[float, str, complex]:
+    """Like ``fastest_mode`` (optionally at some operating points only), but
+    (inf, point, nan) instead of an exception or a NaN when the linearisation
+    overflows."""
+    best = (0.0, "", 0j)
+    with np.errstate(all="ignore"):
+        try:
+            p = pack_params(params)
+            ops = _operating_points(params)
+        except (OverflowError, ZeroDivisionError, FloatingPointError):
+            return math.inf, "", complex(math.nan, 0.0)
+        for name, x in ops.items():
+            if points is not None and name not in points:
+                continue
+            if not np.all(np.isfinite(x)):
+                return math.inf, name, complex(math.nan, 0.0)
+            jac = jacobian(x, 10.0 if name != "stick" else 0.0, p)
+            if not np.all(np.isfinite(jac)):
+                return math.inf, name, complex(math.nan, 0.0)
+            try:
+                eig = np.linalg.eigvals(jac)
+            except np.linalg.LinAlgError:
+                return math.inf, name, complex(math.nan, 0.0)
+            k = int(np.argmax(np.abs(eig)))
+            if not math.isfinite(abs(eig[k])):
+                return math.inf, name, complex(math.nan, 0.0)
+            if abs(eig[k]) > best[0]:
+                best = (float(abs(eig[k])), name, complex(eig[k]))
+    return best
+
+
+def check_step(params: PlantParams, period_s: float = CONTROL_PERIOD_S,
+               max_steps: int = MAX_STEPS_PER_PERIOD,
+               points: tuple[str, ...] | None = None) -> StepCheck:
+    """The RK4 steps per ``period_s`` (s) that ``params`` needs, against ``max_steps``.
+
+    The same analysis as ``choose_step_s`` (fastest linearised mode, RK4 real-axis
+    limit, safety factor), but it never raises: an overflowing set gives infinity.
+    ``points`` restricts the analysis to some operating points (for sensitivities).
+    """
+    lam, point, eig = _fastest_at(params, points)
+    if not math.isfinite(lam):
+        steps = math.inf
+    elif lam > 0.0:
+        steps = float(_steps_per_period(lam, period_s))
+    else:
+        steps = 1.0
+    return StepCheck(lam, point, eig, steps, period_s, max_steps)
+
+
+def choose_step_s(params: PlantParams, period_s: float = CONTROL_PERIOD_S) -> float:
+    """Largest period/n below STEP_SAFETY x RK4's stability limit for the fastest mode.
+
+    Raises InputError when n would exceed ``MAX_STEPS_PER_PERIOD`` (a set that
+    :func:`plant.params.load_params` refuses, built without it).
+    """
+    check = check_step(params, period_s)
+    if not check.ok:
+        raise InputError(
+            f"PlantParams: the fastest linearised mode (|lambda| = {check.rate_per_s:.3g} 1/s) "
+            f"needs {check.steps:.3g} RK4 steps per {period_s:g} s period, at most "
+            f"{MAX_STEPS_PER_PERIOD} (plant.params.check_physics names the key)")
+    return period_s / _steps_per_period(check.rate_per_s, period_s)
 
 
 def step_report(params: PlantParams) -> str:
@@ -248,7 +366,12 @@ def main(argv: list[str] | None = None) -> int:
                                      description="Print the linearised modes and the RK4 step.")
     parser.add_argument("--params", help="parameter TOML (default: plant/data/emb_default.toml)")
     args = parser.parse_args(argv)
-    print(step_report(load_params(args.params)))
+    try:
+        params = load_params(args.params)
+    except InputError as err:
+        print(f"{parser.prog}: error: {err}", file=sys.stderr)
+        return 2
+    print(step_report(params))
     return 0
 
 

@@ -6,7 +6,13 @@ import argparse
 import json
 from pathlib import Path
 
-from firmware_model.com_contract import CONTRACT_FRAMES, DEFAULT_DBC_PATH, load_contract
+from firmware_model.com_contract import (
+    CONTRACT_FRAMES,
+    DEFAULT_DBC_PATH,
+    check_e2e_lengths,
+    load_contract,
+    printable,
+)
 from firmware_model.e2e import undetected_corruptions
 from firmware_model.errors import InputError
 from hil.bus.load import LOAD_LIMIT, bus_load
@@ -16,10 +22,13 @@ HELP = "the CAN contract: per-frame bus load (worst-case stuffing) and E2E check
 DESCRIPTION = (
     "report: per-frame bits, time on the bus and load of every cyclic frame of the DBC\n"
     "        at its baud rate with worst-case bit stuffing, and the total (limit 50 %).\n"
-    "check:  load a DBC strictly and verify what the COM layer needs (11-bit IDs,\n"
-    "        E2E profile 2 CRC/counter layout and Data IDs, cycle times, ranges), the\n"
-    "        five frames of the contract, and that no 1- or 2-bit corruption of any\n"
-    "        frame passes the E2E CRC check."
+    "check:  load a DBC strictly and verify what the COM layer needs (one frame per\n"
+    "        ID and per name, 11-bit IDs, signals inside the DLC and not overlapping,\n"
+    "        E2E profile 2 CRC/counter layout and Data IDs, DLC = the declared E2E\n"
+    "        length, cycle times in whole 1 ms task periods and multiples of the\n"
+    "        ECU_VoltageCmd cycle, ranges), the five frames of the contract, and that\n"
+    "        no 1- or 2-bit corruption of any frame passes the E2E CRC check.\n"
+    "        Text from the file is printed escaped (no control characters)."
 )
 
 
@@ -42,11 +51,11 @@ def run(args: argparse.Namespace) -> int:  # pragma: no cover - subparser handle
 def _report(args: argparse.Namespace) -> int:
     contract = load_contract(args.dbc)
     load = bus_load(contract)
-    print(f"{contract.path}: classic CAN {load.baudrate // 1000} kbit/s, 11-bit IDs, worst-case bit stuffing")
+    print(f"{printable(contract.path)}: classic CAN {load.baudrate // 1000} kbit/s, 11-bit IDs, worst-case bit stuffing")
     print(f"{'ID':>6}  {'frame':<18} {'DLC':>3} {'cycle':>7} {'bits':>5} {'time':>8} {'load':>7}")
     for f in load.frames:
         print(
-            f"{f.frame_id:#06x}  {f.name:<18} {f.dlc:>3} {f.cycle_time_ms:>4} ms {f.bits_worst:>5}"
+            f"{f.frame_id:#06x}  {printable(f.name):<18} {f.dlc:>3} {f.cycle_time_ms:>4} ms {f.bits_worst:>5}"
             f" {f.time_worst_us:>5.0f} us {100 * f.load_worst:>6.2f}%"
         )
     print(
@@ -57,24 +66,28 @@ def _report(args: argparse.Namespace) -> int:
         try:
             args.json.write_text(json.dumps(load.as_dict(), indent=2) + "\n")
         except OSError as err:
-            raise InputError(f"{args.json}: cannot write ({err.strerror or err})") from None
+            raise InputError(f"{printable(args.json)}: cannot write ({err.strerror or err})") from None
     return 0 if load.total_worst < LOAD_LIMIT else 1
 
 
 def _check(args: argparse.Namespace) -> int:
+    """Load (every structural check of firmware_model.com_contract), the contract's
+    frames, the declared E2E lengths, then the E2E 1/2-bit proof per frame."""
     contract = load_contract(args.file)
+    where = printable(contract.path)
     contract.require(CONTRACT_FRAMES)
+    check_e2e_lengths(contract.path)
     for frame in contract.frames:
         missed = undetected_corruptions(frame.data_id_list, frame.dlc, max_weight=2)
         if missed:
             counter, bits = missed[0]
             raise InputError(
-                f"{contract.path}: {frame.name}: E2E_DataIDList lets {len(missed)} 1/2-bit"
+                f"{where}: {printable(frame.name)}: E2E_DataIDList lets {len(missed)} 1/2-bit"
                 f" corruptions pass (e.g. counter {counter}, bits {bits})"
             )
     load = bus_load(contract)
     print(
-        f"{contract.path}: OK: {len(contract.frames)} frames, E2E P02 on all, no 1/2-bit corruption"
+        f"{where}: OK: {len(contract.frames)} frames, E2E P02 on all, no 1/2-bit corruption"
         f" undetected, bus load {100 * load.total_worst:.2f}% worst case"
     )
     return 0
