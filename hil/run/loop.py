@@ -16,8 +16,9 @@
 4. the run ends when the ECU has sent the scenario's last voltage frame
    (``cycles`` frames; realtime also ends at a wall deadline), fails when a node
    dies (its exit code is reported; the others' reaction, such as the corner's driver
-   watchdog, is recorded for AFTER_FAILURE_S more), when lockstep stalls, or on
-   SIGINT/SIGTERM;
+   watchdog, is recorded up to frames stamped AFTER_FAILURE_S after the death was
+   noticed, however far the recorder lags the bus: :func:`_record_reaction`), when
+   lockstep stalls, or on SIGINT/SIGTERM;
 5. on every exit path the nodes and the server are stopped (nothing left behind)
    and the log is closed; the summary is built from the monitor and node stats.
 
@@ -112,6 +113,11 @@ SERVER_PRIORITY_BOOST = 10  # SCHED_FIFO: the relay server runs above the nodes
 QUIET_S = 0.1  # after the last voltage frame: the bus counts as done after this silence
 DRAIN_MAX_S = 2.0
 AFTER_FAILURE_S = 0.1  # a node died: record the others this long before stopping them
+# ... and wait at most this long (wall time) for a recorder that lags the bus to read them
+AFTER_FAILURE_MAX_S = 5.0
+# a frame stamp further than this from time.time() is not on the wall clock (a bus whose
+# stamps are the device's own): the reaction is then recorded for AFTER_FAILURE_S only
+WALL_STAMP_TOLERANCE_S = 60.0
 SCHEDULE_GRACE_S = 0.5  # realtime with faults: wait this long past the last release
 
 
@@ -188,7 +194,7 @@ def _listen(
         if failed:
             # the others' reaction to the loss (the corner's driver watchdog, the ECU's
             # sensor timeout: a few cycles) belongs in the log: record a little longer
-            _record_until(mon_bus, log, monitor, time.perf_counter() + AFTER_FAILURE_S)
+            _record_reaction(mon_bus, log, monitor, time.time())
             raise RunFailed(nodes.describe(failed))
         problem = alive_check()
         if problem:
@@ -224,6 +230,47 @@ def _record_until(mon_bus, log: CanLogs, monitor: BusMonitor, end_s: float,  # n
             log.write(msg)
             monitor.on_message(msg)
             quiet_until = time.perf_counter() + quiet_s
+
+
+def _record_reaction(mon_bus, log: CanLogs, monitor: BusMonitor,  # noqa: ANN001
+                     noticed_wall_s: float, wall: Callable[[], float] = time.time,
+                     now: Callable[[], float] = time.perf_counter) -> None:
+    """A node died (noticed at ``noticed_wall_s``, time.time()): record the survivors'
+    reaction before they are stopped, up to the first frame stamped AFTER_FAILURE_S
+    after that moment, for at least AFTER_FAILURE_S and at most AFTER_FAILURE_MAX_S of
+    wall time; a bus quiet for QUIET_S (after the minimum) or gone ends it.
+
+    By the frame stamps, not by the wall time alone: this process reads the bus at
+    normal priority, beside SCHED_FIFO nodes (and, on python-can-remote, a SCHED_FIFO
+    relay that keeps a CPU busy), so on a loaded 2-CPU machine it can read frames
+    hundreds of ms after they were sent; AFTER_FAILURE_S of reading would then stop
+    before the reaction was read, and the frames still queued for it would be lost
+    with the nodes. Frame stamps are send times on the wall clock on emb-mesh
+    (hil.bus.mesh_clock) and relay times on python-can-remote (python-can's virtual
+    bus in its server); stamps off the wall clock by more than
+    WALL_STAMP_TOLERANCE_S count as caught up (the wall-time window only)."""
+    start = now()
+    target = noticed_wall_s + AFTER_FAILURE_S
+    caught_up = False
+    last_frame = start
+    while True:
+        t = now()
+        if t - start >= AFTER_FAILURE_MAX_S:
+            return
+        if t - start >= AFTER_FAILURE_S and (caught_up or t - last_frame >= QUIET_S):
+            return
+        try:
+            msg = mon_bus.recv(0.01)
+        except BUS_GONE_ERRORS:
+            return
+        if msg is None:
+            continue
+        log.write(msg)
+        monitor.on_message(msg)
+        last_frame = now()
+        stamp = msg.timestamp
+        if stamp >= target or abs(stamp - wall()) > WALL_STAMP_TOLERANCE_S:
+            caught_up = True
 
 
 RUN_PREFIX = "emb-hil-run-"
