@@ -49,7 +49,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from firmware_model.com_contract import Contract
+from firmware_model.com_contract import TASK_PERIOD_MS, Contract
 from firmware_model.e2e import (
     ERROR_STATUSES,
     USABLE_STATUSES,
@@ -60,7 +60,6 @@ from firmware_model.e2e import (
 )
 from firmware_model.frames import CanFrame, FrameLayout
 
-TASK_PERIOD_MS = 1
 _AGE_CAP = 1_000_000
 
 

@@ -20,8 +20,8 @@ It also checks what the COM layer relies on and that a DBC cannot express on its
 
 Anything wrong raises :class:`~firmware_model.errors.InputError` with one line naming
 the file and the problem. Text taken from the file (names, attribute strings, parser
-messages) and the path are passed through :func:`printable`: no control character or
-terminal escape sequence of a file reaches an error line.
+messages) and the path are passed through :func:`firmware_model.dbc_parse.printable`:
+no control character or terminal escape sequence of a file reaches an error line.
 
 :func:`check_e2e_lengths` (``emb-hil dbc check``) also compares each frame's DLC with
 the E2E length the DBC declares for it. It is not part of loading, so that a what-if
@@ -30,19 +30,15 @@ copy of the contract with another DLC still loads (e.g. for its bus load).
 
 from __future__ import annotations
 
-import logging
 import math
 import re
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
-from decimal import Decimal, InvalidOperation
 from enum import IntEnum
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
 
+from firmware_model.dbc_parse import check_unique, parse, printable
 from firmware_model.errors import InputError
 from firmware_model.frames import (
     MAX_CLASSIC_DLC,
@@ -126,17 +122,6 @@ class Contract:
         """Raise InputError unless every named frame exists."""
         for name in names:
             self.frame(name)
-
-
-MAX_ECHO_CHARS = 240  # longest piece of a file's text quoted in an error line
-
-
-def printable(text: object, limit: int = MAX_ECHO_CHARS) -> str:
-    """``text`` safe to print on one line: every non-printable character (controls,
-    ESC, DEL, C1, format and separator characters) as its Python escape (``\\x1b``,
-    ``\\n``, ``\\u202e``), at most ``limit`` characters (then ``...``)."""
-    out = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in str(text))
-    return out if len(out) <= limit else out[: limit - 3] + "..."
 
 
 def _exact(value: float) -> Fraction:
@@ -280,95 +265,6 @@ def frame_ids(dbc_path: str | Path | None = None) -> dict[str, int]:
     return {layout.name: layout.frame_id for layout in load_contract(dbc_path).frames}
 
 
-MAX_DBC_BYTES = 1_000_000
-_SG_FIELD = re.compile(r"^\s*SG_\s.*?:\s*(\d+)\s*\|\s*(\d+)\s*@")
-_BO_LINE = re.compile(r"^\s*BO_\s+\d+\s+\S+?\s*:\s*(\d+)")
-# cantools truncates an INT attribute's value (2.5 -> 2), so the literal is checked here
-_CYCLE_VALUE = re.compile(r'^\s*BA_(?:DEF_DEF_)?\s+"GenMsgCycleTime"\s+(?:BO_\s+(\d+)\s+)?([^;\s]+)\s*;')
-
-
-def _prescan(path: str) -> None:
-    """Reject what would make the parser allocate without bound (a 2^32-bit signal,
-    a huge DLC, a huge file) and what it would silently round (a GenMsgCycleTime of
-    2.5 ms) before cantools sees it."""
-    where = printable(path)
-    with open(path, "rb") as fh:
-        raw = fh.read(MAX_DBC_BYTES + 1)
-    if len(raw) > MAX_DBC_BYTES:
-        raise InputError(f"{where}: larger than {MAX_DBC_BYTES} bytes, not a bus contract")
-    for lineno, line in enumerate(raw.decode("cp1252", errors="replace").splitlines(), start=1):
-        m = _SG_FIELD.match(line)
-        if m and (int(m.group(1)) >= 512 or not 1 <= int(m.group(2)) <= 64):
-            raise InputError(f"{where}: line {lineno}: signal bit field {m.group(1)}|{m.group(2)} is impossible on CAN")
-        m = _BO_LINE.match(line)
-        if m and int(m.group(1)) > 64:
-            raise InputError(f"{where}: line {lineno}: DLC {m.group(1)} is impossible on CAN")
-        m = _CYCLE_VALUE.match(line)
-        if m:
-            try:
-                value = Decimal(m.group(2))
-            except InvalidOperation:
-                continue  # not a number: cantools reports the syntax
-            if value.is_finite() and value != value.to_integral_value():
-                frame = f"frame ID {m.group(1)}" if m.group(1) else "default"
-                raise InputError(f"{where}: line {lineno}: GenMsgCycleTime {printable(m.group(2))} ms "
-                                 f"({frame}) is not a multiple of the {TASK_PERIOD_MS} ms ECU task")
-
-
-class _Captured(logging.Handler):
-    """Collects the log records of cantools' loggers while one file is parsed."""
-
-    def __init__(self) -> None:
-        super().__init__(logging.WARNING)
-        self.records: list[logging.LogRecord] = []
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.records.append(record)
-
-
-@contextmanager
-def _cantools_warnings() -> Iterator[list[logging.LogRecord]]:
-    """Capture cantools' warnings (duplicate frames, ...) instead of letting them reach
-    stderr; the caller turns them into errors."""
-    logger = logging.getLogger("cantools")
-    handler = _Captured()
-    saved = (logger.level, logger.propagate)
-    logger.addHandler(handler)
-    logger.setLevel(logging.WARNING)
-    logger.propagate = False
-    try:
-        yield handler.records
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(saved[0])
-        logger.propagate = saved[1]
-
-
-def _parser_message(err: BaseException) -> str:
-    """cantools' message for a file it refused, on one line and printable."""
-    cause = getattr(err, "e_dbc", None) or err  # UnsupportedDatabaseFormatError wraps it
-    text = re.sub(r"\s*\n\s*", " ", str(cause).strip())
-    return printable(text) if text else f"{type(cause).__name__} while parsing"
-
-
-def _check_unique(where: str, messages) -> None:  # type: ignore[no-untyped-def]
-    """One frame per name and per identifier (cantools only warns and shadows one)."""
-    by_name: dict[str, Any] = {}
-    by_id: dict[tuple[int, bool], Any] = {}
-    for message in messages:
-        other = by_name.get(message.name)
-        if other is not None:
-            raise InputError(f"{where}: frame name {printable(message.name)} is defined twice "
-                             f"(IDs {other.frame_id:#05x} and {message.frame_id:#05x})")
-        by_name[message.name] = message
-        key = (message.frame_id, bool(message.is_extended_frame))
-        other = by_id.get(key)
-        if other is not None:
-            raise InputError(f"{where}: frames {printable(other.name)} and {printable(message.name)} "
-                             f"have the same ID {message.frame_id:#05x}")
-        by_id[key] = message
-
-
 def _check_cycles(where: str, frames: list[FrameLayout]) -> None:
     """Every frame's cycle a whole number of ECU_VoltageCmd cycles (the task period)."""
     task = next((f for f in frames if f.name == ECU_VOLTAGE_CMD), None)
@@ -382,26 +278,12 @@ def _check_cycles(where: str, frames: list[FrameLayout]) -> None:
 
 
 @lru_cache(maxsize=8)
-def _parse(path: str, _mtime_ns: int):  # type: ignore[no-untyped-def]
-    """The prescanned file parsed by cantools in strict mode, and its warnings."""
-    import cantools  # start-up only; the task path never touches cantools
-
-    _prescan(path)
-    with _cantools_warnings() as records:
-        try:
-            db = cantools.database.load_file(path, database_format="dbc", strict=True)
-        except Exception as err:  # cantools raises many types; all mean "bad DBC"
-            raise InputError(f"{printable(path)}: not a valid DBC: {_parser_message(err)}") from None
-    return db, tuple(printable(r.getMessage()) for r in records)
-
-
-@lru_cache(maxsize=8)
 def _load_cached(path: str, _mtime_ns: int) -> Contract:
     where = printable(path)
-    db, warnings = _parse(path, _mtime_ns)
+    db, warnings = parse(path, _mtime_ns, TASK_PERIOD_MS)
     if not db.messages:
         raise InputError(f"{where}: the DBC defines no frames")
-    _check_unique(where, db.messages)
+    check_unique(where, db.messages)
     baudrate = DEFAULT_BAUDRATE
     attrs = db.dbc.attributes if db.dbc is not None else {}
     if "Baudrate" in attrs:
@@ -433,7 +315,7 @@ def check_e2e_lengths(dbc_path: str | Path | None = None) -> None:
     """
     contract = load_contract(dbc_path)
     where = printable(contract.path)
-    db, _ = _parse(contract.path, Path(contract.path).stat().st_mtime_ns)
+    db, _ = parse(contract.path, Path(contract.path).stat().st_mtime_ns, TASK_PERIOD_MS)
     for message in db.messages:
         name, dlc = printable(message.name), message.length
         attrs = message.dbc.attributes if message.dbc is not None else {}

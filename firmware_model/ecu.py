@@ -96,6 +96,7 @@ from firmware_model.com_contract import (
     load_contract,
 )
 from firmware_model.ecu_config import EcuConfig
+from firmware_model.fault_recovery import FaultRecovery
 from firmware_model.frames import CanFrame
 from firmware_model.plausibility import force_gradient_plausible
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
@@ -168,11 +169,8 @@ class EcuTask:
         # 1 = WATCHDOG while the ECU commanded drive
         self._watchdog_window = 0
         self.fault_actuator_lost = False  # the present FAULT was entered for a lost actuator
-        self.recovery_cycles = 0  # in FAULT: consecutive healthy cycles since entering it
-        self.recovery_motor_frames = 0  # valid, healthy MotorState frames in that run
+        self.recovery = FaultRecovery(cfg)  # the run out of FAULT and its retry latch
         self._recovery_evidence = 0  # this cycle's inputs for the recovery run: +1, 0, -1
-        self._fault_entries: tuple[int, ...] = ()  # cycles of the last FAULT entries
-        self.fault_latched = False  # latched: FAULT entered fault_retry_limit times too fast
         self._motor_ok_frame = False  # this cycle brought a valid, healthy MotorState
         self.stiffness_fail_run = 0  # consecutive failed stiffness checks
         self.stiffness_errors = 0  # failed stiffness checks since reset
@@ -343,14 +341,13 @@ class EcuTask:
             # the reason stays on the bus for this FAULT: in FAULT the ECU no longer
             # commands drive, so the WATCHDOG reports stop counting (actuator_lost())
             self.fault_actuator_lost = self.actuator_lost()
-            self.recovery_cycles = self.recovery_motor_frames = 0
-            self._count_fault_entry()
+            self.recovery.enter(self.cycle)
         elif state == EcuState.FAULT and self._recovered():
             state = EcuState.READY
             self.fault_actuator_lost = False
         if state == EcuState.INIT and self.force_sensor_failed:
             state = EcuState.FAULT
-            self.recovery_cycles = self.recovery_motor_frames = 0
+            self.recovery.restart()
         elif state == EcuState.INIT and healthy:
             state = EcuState.READY
         if state == EcuState.READY and self.request_qualified:
@@ -366,33 +363,22 @@ class EcuTask:
             state = EcuState.ACTIVE
         self.state = state
 
-    def _count_fault_entry(self) -> None:
-        """Remember when FAULT was entered; ``fault_retry_limit`` entries within
-        ``fault_retry_window_cycles`` latch it (a fault that keeps coming back)."""
-        cfg = self.config
-        self._fault_entries = (self._fault_entries + (self.cycle,))[-cfg.fault_retry_limit:]
-        if (len(self._fault_entries) == cfg.fault_retry_limit
-                and self.cycle - self._fault_entries[0] < cfg.fault_retry_window_cycles):
-            self.fault_latched = True  # until reset()
-
     def _recovered(self) -> bool:
-        """In FAULT: count this cycle into the recovery run (or restart it); True once
-        the run is complete (transition 2 of the module docstring)."""
-        cfg = self.config
-        if self._recovery_evidence > 0:
-            self.recovery_cycles = _count_up(self.recovery_cycles)
-            self.recovery_motor_frames = min(
-                self.recovery_motor_frames + self._motor_ok_frame, _FRAME_CAP)
-        elif self._recovery_evidence < 0:
-            self.recovery_cycles = self.recovery_motor_frames = 0
+        """In FAULT: count this cycle into the recovery run; True once it is complete
+        and the inputs are healthy (transition 2 of the module docstring)."""
+        self.recovery.update(self._recovery_evidence, self._motor_ok_frame)
         return (
-            self.recovery_cycles >= cfg.fault_recovery_frames
-            and self.recovery_motor_frames >= cfg.fault_recovery_motor_frames
+            self.recovery.complete
             and not self.force_sensor_failed
-            and not self.fault_latched
             and not self.actuator_lost()
             and self.sensors_healthy()
         )
+
+    @property
+    def fault_latched(self) -> bool:
+        """FAULT latched until :meth:`reset`: entered ``fault_retry_limit`` times within
+        ``fault_retry_window_cycles`` (:mod:`firmware_model.fault_recovery`)."""
+        return self.recovery.latched
 
     # ------------------------------------------------------------------ control
     def _control(self) -> None:

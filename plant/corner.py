@@ -23,6 +23,7 @@ from plant.integrator import advance as _advance
 from plant.integrator import choose_step_s, split_duration
 from plant.model import N_STATES, pack_params, rest_state
 from plant.params import PlantParams, load_params
+from plant.physics import check_physics
 from plant.sensors import IdealSensors, SensorReadings
 
 
@@ -46,6 +47,7 @@ class BrakeCorner:
     def __init__(self, params: PlantParams | None = None, dt_s: float | None = None,
                  sensors: object | None = None) -> None:
         self.params = params if params is not None else load_params()
+        check_physics(self.params, "plant parameters")  # a set RK4 can run at 1 ms
         if dt_s is None:
             dt_s = default_step_s(self.params)
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):

@@ -20,6 +20,7 @@ from plant.corner import default_step_s
 from plant.integrator import advance, advance_record, split_duration
 from plant.model import I_I, I_W_S, I_Z_S, N_STATES, clamp_force_n, pack_params, rest_state
 from plant.params import PlantParams
+from plant.physics import check_physics
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,7 @@ def crossings(t_s: np.ndarray, y: np.ndarray, level: float) -> tuple[list[float]
 def run_profile(params: PlantParams, profile: VoltageProfile,
                 dt_s: float | None = None) -> OpenLoopResult:
     """Integrate ``profile`` from the rest state and detect the gap events."""
+    check_physics(params, "plant parameters")  # a set RK4 can run, a bounded allocation
     dt = default_step_s(params) if dt_s is None else float(dt_s)
     p = pack_params(params)
     plan = [(split_duration(d, dt), v) for d, v in profile.segments]

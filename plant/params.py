@@ -11,12 +11,13 @@ The default set is ``plant/data/emb_default.toml``; every value there carries it
 * a non-positive mass, inertia, stiffness, resistance, inductance, motor constant,
   radius, lead, stick band or relaxation time (``> 0`` required);
 * a negative damping, friction coefficient, backlash or gap (``>= 0`` required);
-* physics (:func:`check_physics`): a set whose fastest linearised mode needs more
-  than ``plant.integrator.MAX_STEPS_PER_PERIOD`` RK4 steps per 1 ms control period
-  (or overflows the linearisation), e.g. ``caliper_mass_kg = 1e-6``. The message
-  names the key to blame and the key it forms the mode with. The step count is the
-  only allocation size a set controls (the open loop stores every step), so this
-  bound also bounds memory.
+* the physics of a set is checked above this module (it needs the model and the
+  integrator, which import this one): :func:`plant.physics.load_checked_params` is
+  this loader plus :func:`plant.physics.check_physics`, a set whose fastest linearised
+  mode needs more than ``plant.integrator.MAX_STEPS_PER_PERIOD`` RK4 steps per 1 ms
+  control period (e.g. ``caliper_mass_kg = 1e-6``). The step count is the only
+  allocation size a set controls (the open loop stores every step), so that bound
+  also bounds memory.
 
 ``PlantParams.as_array()`` packs the values in field order into the float64 vector the
 compiled model reads (index constants ``plant.params.IDX_<FIELD>``).
@@ -24,20 +25,15 @@ compiled model reads (index constants ``plant.params.IDX_<FIELD>``).
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from firmware_model.errors import InputError
 
-if TYPE_CHECKING:  # plant.integrator imports this module
-    from plant.integrator import StepCheck
 
 DEFAULT_PARAMS_PATH = Path(__file__).resolve().parent / "data" / "emb_default.toml"
 
@@ -134,9 +130,7 @@ class PlantParams:
         for f in fields(self):
             _check_value("PlantParams.replace", f.metadata["section"], f.name,
                          values[f.name], f.metadata["rule"])
-        params = PlantParams(**{k: float(v) for k, v in values.items()})
-        check_physics(params, "PlantParams.replace")
-        return params
+        return PlantParams(**{k: float(v) for k, v in values.items()})
 
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(PlantParams))
@@ -161,10 +155,8 @@ def _check_value(source: str, section: str, key: str, value: object, rule: str) 
 def parse_params(data: dict, source: str) -> PlantParams:
     """Validate a parsed TOML document (``{section: {key: value}}``); ``source`` names it.
 
-    Types and signs first, then physics (:func:`check_physics`)."""
-    params = _parse_fields(data, source)
-    check_physics(params, source)
-    return params
+    Types and signs (the physics of a set: :func:`plant.physics.check_physics`)."""
+    return _parse_fields(data, source)
 
 
 def _parse_fields(data: dict, source: str) -> PlantParams:
@@ -207,103 +199,3 @@ def load_params(path: str | Path | None = None) -> PlantParams:
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{file}: malformed TOML: {err}") from None
     return parse_params(data, str(file))
-
-
-# ------------------------------------------------------------------------------ physics
-#: |d ln|lambda| / d ln p| below which a key is not named as the partner of the blamed one
-_PARTNER_MIN_SENSITIVITY = 0.2
-_SENSITIVITY_STEP = 1e-3      # relative change of a value for its sensitivity (-)
-
-
-@functools.lru_cache(maxsize=1)
-def _default_values() -> dict[str, float]:
-    """The packaged default set's values (type-checked, not physics-checked)."""
-    data = tomllib.loads(DEFAULT_PARAMS_PATH.read_text(encoding="utf-8"))
-    params = _parse_fields(data, str(DEFAULT_PARAMS_PATH))
-    return {name: getattr(params, name) for name in FIELD_NAMES}
-
-
-def _deviation(value: float, default: float) -> float:
-    """How far a value is from the default, |ln(value / default)| (inf from/to 0)."""
-    if value == default:
-        return 0.0
-    if value <= 0.0 or default <= 0.0:
-        return math.inf
-    return abs(math.log(value) - math.log(default))
-
-
-def _blame(params: PlantParams) -> str:
-    """The key that drives the refused fastest mode: of the keys that differ from the
-    default set, the one whose reset to its default value lowers max|lambda| most
-    (ties: the one farthest from its default)."""
-    from plant.integrator import check_step  # plant.integrator imports this module
-
-    defaults = _default_values()
-    best: tuple[float, float, str] | None = None
-    for name in FIELD_NAMES:
-        value = getattr(params, name)
-        if value == defaults[name]:
-            continue
-        rate = check_step(dataclasses.replace(params, **{name: defaults[name]})).rate_per_s
-        score = (rate, -_deviation(value, defaults[name]), name)
-        if best is None or score[:2] < best[:2]:
-            best = score
-    if best is not None:
-        return best[2]
-    partner = _partner(params, "", check_step(params))
-    return partner if partner is not None else FIELD_NAMES[0]
-
-
-def _partner(params: PlantParams, key: str, check: StepCheck) -> str | None:
-    """The key other than ``key`` that the fastest mode is most sensitive to (largest
-    |d ln|lambda| / d ln p| at the mode's operating point), None below
-    ``_PARTNER_MIN_SENSITIVITY`` or when the mode is not finite."""
-    from plant.integrator import check_step
-
-    if not math.isfinite(check.rate_per_s) or check.rate_per_s <= 0.0:
-        return None
-    best, best_s = None, _PARTNER_MIN_SENSITIVITY
-    for name in FIELD_NAMES:
-        value = getattr(params, name)
-        if name == key or value <= 0.0:
-            continue
-        trial = dataclasses.replace(params, **{name: value * (1.0 + _SENSITIVITY_STEP)})
-        rate = check_step(trial, points=(check.point,)).rate_per_s
-        if not (math.isfinite(rate) and rate > 0.0):
-            continue
-        sensitivity = abs(math.log(rate / check.rate_per_s) / math.log1p(_SENSITIVITY_STEP))
-        if sensitivity > best_s:
-            best, best_s = name, sensitivity
-    return best
-
-
-def _where(name: str) -> str:
-    """``[section] key`` of a field, as the messages name it."""
-    section = PlantParams.__dataclass_fields__[name].metadata["section"]
-    return f"[{section}] {name}"
-
-
-def check_physics(params: PlantParams, source: str) -> None:
-    """Raise InputError unless the integrator can run ``params`` at the control period.
-
-    The check is ``plant.integrator.check_step``: the RK4 step of the fastest
-    linearised mode (``choose_step_s``) must divide the 1 ms period into at most
-    ``MAX_STEPS_PER_PERIOD`` steps. The one-line message names the key to blame
-    (:func:`_blame`), the key it forms the mode with, the mode (1/s) and the steps.
-    """
-    from plant.integrator import MAX_STEPS_PER_PERIOD, check_step, max_stable_rate_per_s
-
-    check = check_step(params)
-    if check.ok:
-        return
-    key = _blame(params)
-    blamed = f"{source}: {_where(key)} = {getattr(params, key)!r}"
-    if not math.isfinite(check.rate_per_s):
-        raise InputError(f"{blamed}: overflows the linearised model (non-finite Jacobian); "
-                         "the set cannot be integrated")
-    partner = _partner(params, key, check)
-    with_partner = "" if partner is None else f" (with {_where(partner)} = {getattr(params, partner)!r})"
-    raise InputError(
-        f"{blamed}{with_partner}: makes a mode of |lambda| = {check.rate_per_s:.3g} 1/s that "
-        f"needs {check.steps:.3g} RK4 steps per {1e3 * check.period_s:g} ms control period; "
-        f"at most {MAX_STEPS_PER_PERIOD} (|lambda| <= {max_stable_rate_per_s():.3g} 1/s)")

@@ -21,7 +21,7 @@ from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_VOLTAGE
 from plant.corner import BrakeCorner
 from firmware_model.corner_com import CornerCom
-from plant.params import load_params
+from plant.physics import load_checked_params as load_params
 
 
 class CornerNode:

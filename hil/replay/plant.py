@@ -68,7 +68,8 @@ from hil.replay.cycles import PERIOD_S, classify, logged_streams, split_cycles
 from hil.replay.report import ReplayReport, StreamFrame, compare_streams, signal_series
 from plant.corner import BrakeCorner
 from firmware_model.corner_com import CornerCom
-from plant.params import PlantParams, load_params
+from plant.params import PlantParams
+from plant.physics import load_checked_params as load_params
 
 PLANT_INPUTS = (ECU_VOLTAGE_CMD,)
 PLANT_OUTPUTS = (CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE)

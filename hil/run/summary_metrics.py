@@ -34,7 +34,7 @@ from hil.sim.closed_loop import run_closed_loop
 from hil.sim.loop_adapter import FullEcuCycle
 from hil.sim.metrics import tracking_metrics
 from plant.corner import BrakeCorner
-from plant.params import load_params
+from plant.physics import load_checked_params as load_params
 
 
 def _bus_metrics(voltage_raw: list[int], force_raw: list[int], options: NodeOptions) -> dict:

@@ -75,11 +75,11 @@ HUGE = [
 def test_unbounded_fields_are_refused_before_parsing(tmp_path: Path, old: str, new: str, needle: str) -> None:
     """cantools would try to allocate such a field (GBs); the prescan stops it first.
     Tested on the prescan alone so a regression cannot exhaust the machine."""
-    from firmware_model.com_contract import _prescan
+    from firmware_model.dbc_parse import prescan
 
     path = variant(tmp_path, old, new)
     with pytest.raises(InputError, match=needle):
-        _prescan(str(path))
+        prescan(str(path), 1)
 
 
 def test_huge_file_is_refused(tmp_path: Path) -> None:

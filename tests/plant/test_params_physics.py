@@ -1,9 +1,10 @@
 """Parameter sets that pass the type checks but not physics: refused at load, naming the key.
 
-The check (plant.params.check_physics) refuses a set whose fastest linearised mode needs
+The check (plant.physics.check_physics) refuses a set whose fastest linearised mode needs
 more than plant.integrator.MAX_STEPS_PER_PERIOD RK4 steps per 1 ms control period.
 Every case writes a real TOML file (the default set with one or two values changed)
-and loads it with load_params; the CLI cases run `emb-hil` as a subprocess.
+and loads it with load_checked_params (what every --params command uses); the CLI
+cases run `emb-hil` as a subprocess.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from plant.integrator import (
     choose_step_s,
     max_stable_rate_per_s,
 )
-from plant.params import DEFAULT_PARAMS_PATH, PlantParams, load_params
+from plant.params import DEFAULT_PARAMS_PATH, PlantParams
+from plant.physics import load_checked_params as load_params
 
 DEFAULT_TEXT = DEFAULT_PARAMS_PATH.read_text(encoding="utf-8")
 EMB_HIL = Path(sys.executable).with_name("emb-hil")
@@ -131,11 +133,12 @@ def test_a_set_near_the_bound_passes_or_fails_on_the_right_side(tmp_path):
     assert "[inertia] planet_inertia_kg_m2" in message
 
 
-def test_replace_and_choose_step_refuse_too():
+def test_the_corner_and_choose_step_refuse_a_set_built_without_the_loader():
     base = load_params()
-    with pytest.raises(InputError, match=r"PlantParams.replace: \[inertia\] caliper_mass_kg"):
-        base.replace(caliper_mass_kg=1e-6)
-    unchecked = dataclasses.replace(base, caliper_mass_kg=1e-6)  # bypasses the loader
+    unchecked = base.replace(caliper_mass_kg=1e-6)  # types only: no file, no loader
+    with pytest.raises(InputError, match=r"plant parameters: \[inertia\] caliper_mass_kg"):
+        BrakeCorner(unchecked)
+    unchecked = dataclasses.replace(base, caliper_mass_kg=1e-6)
     assert isinstance(unchecked, PlantParams)
     with pytest.raises(InputError, match="RK4 steps"):
         choose_step_s(unchecked)
