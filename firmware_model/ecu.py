@@ -18,28 +18,22 @@ can happen in one cycle):
    or INIT; the corner reports every trip, so episodes of lost commands in every second
    period count too); or the
    force sensor has failed: ``stiffness_fault_checks`` (2) consecutive stiffness
-   checks failed. That failure is *latched* until :meth:`EcuTask.reset` (power
-   cycle): a sensor confirmed wrong is not trusted again because its value happens to
-   match the model for a moment (without the latch, a sensor stuck at 5 kN during a
-   10 kN application would cycle FAULT/ACTIVE as the brake creeps open at 0 V;
-   tests/firmware_model/test_ecu_safety.py,
+   checks failed, *latched* until :meth:`EcuTask.reset` (power cycle): a sensor
+   confirmed wrong is not trusted again because its value matches the model for a
+   moment as the brake creeps open at 0 V (test_ecu_safety.py,
    ``test_stuck_force_against_a_moving_spindle_faults_at_the_nth_check_and_is_latched``).
    INIT -> FAULT as well when the failure is latched before READY.
-2. FAULT -> READY: a *recovery run* of ``fault_recovery_frames`` (20) healthy cycles
-   since entering FAULT, among them ``fault_recovery_motor_frames`` (2) valid MotorState
-   frames, no latched force-sensor failure and no lost actuator in the report window. A
-   cycle is healthy when a force sample was accepted in it (valid and plausible),
-   MotorState is not timed out and its frame, if one arrived, was valid, reported the
-   driver neither FAULT nor WATCHDOG and, with that cycle's force, passed the stiffness
-   check. A cycle with evidence against any of these (force timed out, a force frame
-   rejected, MotorState timed out or invalid, a bad report, a failed stiffness check)
-   restarts the run; a cycle without a force frame inside the force timeout (jitter)
-   neither counts nor restarts it. So the cause of the FAULT must itself have been
-   healthy for the whole run: a driver FAULT in every other MotorState frame keeps the
-   ECU in FAULT, and a silent MotorState needs two good frames again. A fault that keeps
-   coming back latches: the ``fault_retry_limit``-th (3rd) entry into FAULT within
-   ``fault_retry_window_cycles`` (1000) keeps the ECU in FAULT until :meth:`EcuTask.reset`
-   (no ACTIVE/FAULT oscillation under a persistent intermittent fault).
+2. FAULT -> READY: a complete *recovery run* (:mod:`firmware_model.fault_recovery`):
+   ``fault_recovery_frames`` (20) healthy cycles since entering FAULT with
+   ``fault_recovery_motor_frames`` (2) valid MotorState frames, no latched force-sensor
+   failure, no lost actuator in the report window. Healthy: a force sample accepted,
+   MotorState fresh and its frame, if any, valid, reporting the driver neither FAULT
+   nor WATCHDOG and passing the stiffness check with that cycle's force. Evidence
+   against any of these restarts the run; a cycle without a force frame inside the
+   force timeout (jitter) neither counts nor restarts it. So a driver FAULT in every
+   other MotorState keeps the ECU in FAULT, and a silent MotorState needs two good
+   frames again. The ``fault_retry_limit``-th (3rd) entry into FAULT within
+   ``fault_retry_window_cycles`` (1000) latches it until :meth:`EcuTask.reset`.
 3. INIT -> READY: sensors healthy.
 4. READY -> ACTIVE: brake request qualified.
 5. ACTIVE -> DEGRADED: request not qualified (no valid VCU_BrakeRequest for
@@ -57,14 +51,13 @@ Safety monitors on the inputs (calibration and reasons in ecu_config.py):
   moved more than ``force_gradient_max_n_per_cycle`` x cycles since the last accepted
   sample is rejected (``gradient_errors``, latched as Status_FltForcePlausibility) and counts
   as a missing sample for the force timeout;
-* actuator lost: see transition 1 (Status_FltDriverWatchdog shows the report,
-  Status_FltActuatorLost the confirmed loss);
-* stiffness check (model-based force plausibility), in every cycle with a valid
-  MotorState frame and an accepted force sample: the force the spindle position
-  implies through the brake's stiffness curve
-  (:mod:`firmware_model.stiffness_table`) must be within ``stiffness_tolerance_n`` +
-  model force >> ``stiffness_tolerance_rel_log2`` of the measured force; a failed
-  check is latched as Status_FltForcePlausibility and counted (``stiffness_errors``).
+* actuator lost: transition 1 (Status_FltDriverWatchdog: the report,
+  Status_FltActuatorLost: the confirmed loss);
+* stiffness check, in every cycle with a valid MotorState and an accepted force: the
+  force the spindle position implies through the stiffness curve
+  (:mod:`firmware_model.stiffness_table`) within ``stiffness_tolerance_n`` + model >>
+  ``stiffness_tolerance_rel_log2`` of the measured one; a failure is latched as
+  Status_FltForcePlausibility and counted (``stiffness_errors``).
 
 The request is qualified by its first valid frame after start-up; a request timeout
 disqualifies it, and it then needs the recovery run. Outputs per state: INIT, READY and
@@ -72,10 +65,8 @@ FAULT send 0 V with DriveEnable 0 and do not run the controller; ACTIVE runs the
 controller on (last valid request - last valid force); DEGRADED runs it on the held
 request (``degraded_hold_cycles``), then on a request ramped down to 0 N.
 
-Start-up: with valid frames from cycle 0 on (sensors and request in cycle 0), the ECU
-is ACTIVE in cycle 0 and its cycle-0 ECU_VoltageCmd already carries the controller's
-output; with zero request and zero force that is controller.step(0) (0 V for the
-fuzzy controller).
+Start-up: with valid sensor and request frames from cycle 0 on, the ECU is ACTIVE in
+cycle 0 and its cycle-0 ECU_VoltageCmd carries controller.step(request - force).
 """
 
 from __future__ import annotations
@@ -96,10 +87,11 @@ from firmware_model.com_contract import (
     load_contract,
 )
 from firmware_model.ecu_config import EcuConfig
+from firmware_model.ecu_status import LATCHED_SIGNALS, status_signals
 from firmware_model.fault_recovery import FaultRecovery
 from firmware_model.frames import CanFrame
 from firmware_model.plausibility import force_gradient_plausible
-from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
+from firmware_model.scaling import VOLTAGE
 from firmware_model.stiffness_table import StiffnessTable, default_table
 
 __all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController", "ECU_INPUTS", "ECU_OUTPUTS"]
@@ -331,7 +323,6 @@ class EcuTask:
 
     # ------------------------------------------------------------------ state machine
     def _transition(self) -> None:
-        cfg = self.config
         healthy = self.sensors_healthy()
         state = self.state
         if state in (EcuState.READY, EcuState.ACTIVE, EcuState.DEGRADED) and (
@@ -405,29 +396,8 @@ class EcuTask:
 
     # ------------------------------------------------------------------ status
     def _clear_latched(self) -> None:
-        self._latched = {
-            "Status_FltForceE2E": 0,
-            "Status_FltForceRange": 0,
-            "Status_FltMotorStateInvalid": 0,
-            "Status_FltRequestInvalid": 0,
-            "Status_VoltageSaturated": 0,
-            "Status_FltForceRate": 0,
-            "Status_FltForcePlausibility": 0,
-        }
+        self._latched = dict.fromkeys(LATCHED_SIGNALS, 0)
 
     def status_signals(self) -> dict[str, int]:
         """Raw signals of the ECU_Status frame this cycle would send."""
-        rx = self.rx
-        signals = dict(self._latched)
-        signals.update(
-            Status_EcuState=int(self.state),
-            Status_FltForceTimeout=int(self.force_timed_out),
-            Status_FltMotorStateTimeout=int(rx[CORNER_MOTOR_STATE].timed_out),
-            Status_FltDriverFault=int(self.driver_status == DriverStatus.FAULT),
-            Status_FltDriverWatchdog=int(self.driver_status == DriverStatus.WATCHDOG),
-            Status_FltActuatorLost=int(self.actuator_lost() or self.fault_actuator_lost),
-            Status_FltRequestTimeout=int(rx[VCU_BRAKE_REQUEST].timed_out),
-            Status_ClampForce=min(self.force_raw, CLAMP_FORCE.valid_max),
-            Status_ForceRequest=min(self.request_in_use_raw, CLAMP_FORCE.valid_max),
-        )
-        return signals
+        return status_signals(self, self._latched)
