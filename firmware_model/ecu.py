@@ -43,14 +43,12 @@ can happen in one cycle):
 
 Safety monitors on the inputs (calibration and reasons in ecu_config.py):
 
-* receive rate (COM leaky bucket, :mod:`firmware_model.com` step 0): an input ID
-  faster than its nominal period by more than ``rx_burst_frames`` (3) frames -> none
-  of that cycle's frames is used (COM ``rate_error``; latched as Status_FltForceRate
-  for the force, as the Invalid flags for MotorState and request);
-* force gradient (:mod:`firmware_model.plausibility`): a COM-valid force sample that
-  moved more than ``force_gradient_max_n_per_cycle`` x cycles since the last accepted
-  sample is rejected (``gradient_errors``, latched as Status_FltForcePlausibility) and counts
-  as a missing sample for the force timeout;
+* receive rate (:mod:`firmware_model.com` step 0): an input ID ahead of its period by
+  more than ``rx_burst_frames`` (3) frames -> no frame of that cycle used (latched as
+  Status_FltForceRate for the force, the Invalid flags for MotorState and request);
+* force gradient (:mod:`firmware_model.plausibility`): a valid sample more than
+  ``force_gradient_max_n_per_cycle`` x cycles from the last accepted one is rejected
+  (``gradient_errors``, Status_FltForcePlausibility), a missing sample for the timeout;
 * actuator lost: transition 1 (Status_FltDriverWatchdog: the report,
   Status_FltActuatorLost: the confirmed loss);
 * stiffness check, in every cycle with a valid MotorState and an accepted force: the
@@ -59,11 +57,10 @@ Safety monitors on the inputs (calibration and reasons in ecu_config.py):
   ``stiffness_tolerance_rel_log2`` of the measured one; a failure is latched as
   Status_FltForcePlausibility and counted (``stiffness_errors``).
 
-The request is qualified by its first valid frame after start-up; a request timeout
-disqualifies it, and it then needs the recovery run. Outputs per state: INIT, READY and
-FAULT send 0 V with DriveEnable 0 and do not run the controller; ACTIVE runs the
-controller on (last valid request - last valid force); DEGRADED runs it on the held
-request (``degraded_hold_cycles``), then on a request ramped down to 0 N.
+The request is qualified by its first valid frame, and again by the recovery run
+after a timeout. INIT, READY and FAULT send 0 V, DriveEnable 0; ACTIVE runs the
+controller on (request - force); DEGRADED on the held request
+(``degraded_hold_cycles``), then on a request ramped down to 0 N.
 
 Start-up: with valid sensor and request frames from cycle 0 on, the ECU is ACTIVE in
 cycle 0 and its cycle-0 ECU_VoltageCmd carries controller.step(request - force).
