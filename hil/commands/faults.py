@@ -8,18 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-from firmware_model.com_contract import CONTRACT_FRAMES, load_contract
-from firmware_model.errors import InputError
-from hil.bus.selection import DEFAULT_INTERFACE, MANAGED_INTERFACES
-from hil.faults.spec import __doc__ as SPEC_DOC
-from hil.reliability.report import RUN_CYCLES, markdown_table, run_all, run_experiment
-from hil.reliability.e2e_coverage import (
-    contract_bit_errors,
-    e2e_config,
-    random_corruption,
-    realistic_frames,
-)
-
 NAME = "faults"
 HELP = "fault injection: measured detection/reaction cycles and E2E detection statistics"
 DESCRIPTION = (
@@ -29,31 +17,44 @@ DESCRIPTION = (
     "  loop   --fault SPEC        one fault, one line of the reliability table\n"
     "  e2e                        exhaustive 1/2/3-bit and random corruption of every frame\n"
     "  load                       emb-hil run on a bus flooded by a bounded babbler\n"
-    "  report                     every experiment of docs/reliability.md plus e2e\n"
+    "  report                     every experiment of docs/reliability.md plus e2e\n\n"
+    "Every file and number is checked before any experiment runs (exit 2); an output\n"
+    "that cannot be written is one line and exit code 1, the others are still written.\n"
 )
+MIN_CYCLES, MAX_CYCLES = 10, 600_000
+MIN_TRIALS = 1000
+MAX_LOAD_FACTOR = 10.0
+MAX_LOAD_DURATION_S = 60.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from hil.bus.selection import DEFAULT_INTERFACE, MANAGED_INTERFACES
+    from hil.faults.spec import __doc__ as spec_doc
+    from hil.outputs import number
+
     sub = parser.add_subparsers(dest="verb", metavar="{loop,e2e,load,report}")
     sub.required = True
     loop = sub.add_parser(
         "loop", help="run one fault in the closed loop and print its reaction",
-        description=SPEC_DOC, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=spec_doc, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     loop.add_argument("--fault", action="append", required=True, metavar="SPEC",
                       help="fault SPEC (repeatable; grammar above)")
-    loop.add_argument("--cycles", type=int, default=RUN_CYCLES, help="1 ms cycles to run (default 700)")
+    loop.add_argument("--cycles", **number(MIN_CYCLES, MAX_CYCLES, integer=True),
+                      default=None, help="1 ms cycles to run (default: the report's, 700)")
     loop.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the reaction as JSON")
-    loop.add_argument("--plot", type=Path, default=None, metavar="PNG", help="plot force, voltage, states")
+    loop.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                      help="plot force, voltage, states (.png, .pdf, .svg, ...)")
     loop.set_defaults(handler=_loop)
     e2e = sub.add_parser("e2e", help="E2E detection: exhaustive bit errors and random corruption")
     _e2e_args(e2e)
     e2e.set_defaults(handler=_e2e)
     load = sub.add_parser("load", help="emb-hil run on a bus flooded by a bounded babbler process")
     load.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    load.add_argument("--load-factor", type=float, default=5.0,
+    load.add_argument("--load-factor", **number(0.0, MAX_LOAD_FACTOR), default=5.0,
                       help="flood = this many times the contract's worst-case load (default 5)")
-    load.add_argument("--duration", type=float, default=3.0, metavar="S", help="scenario seconds (default 3)")
+    load.add_argument("--duration", **number(0.0, MAX_LOAD_DURATION_S, lo_open=True, unit="s"),
+                      default=3.0, metavar="S", help="scenario seconds (default 3)")
     load.add_argument("--json", type=Path, default=None, metavar="PATH", help="the run's summary JSON")
     load.add_argument("--bus", choices=MANAGED_INTERFACES, default=DEFAULT_INTERFACE,
                       help=f"the bus this command starts for the run and the flood (default "
@@ -66,8 +67,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _e2e_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--trials", type=int, default=1_000_000,
-                        help="random corruptions per frame (default 1e6)")
+    from hil.outputs import number
+
+    parser.add_argument("--trials", **number(MIN_TRIALS, integer=True), default=1_000_000,
+                        help=f"random corruptions per frame (default 1e6, at least {MIN_TRIALS})")
     parser.add_argument("--seed", type=int, default=2026, help="seed of the random corruptions (frame i uses seed + i)")
     parser.add_argument("--max-weight", type=int, default=3, choices=(1, 2, 3),
                         help="exhaustive bit errors up to this many bits (default 3)")
@@ -78,10 +81,29 @@ def run(args: argparse.Namespace) -> int:  # pragma: no cover - the verbs' handl
     raise AssertionError("unreachable")
 
 
+def _check(args: argparse.Namespace, *outputs: tuple[str, Path | None, bool]) -> None:
+    """The verb's outputs ((flag, path, is a plot)) and numbers, before any work."""
+    from hil.outputs import PLOT, PathCheck, check_number
+
+    paths = PathCheck()
+    for flag, path, is_plot in outputs:
+        paths.output(flag, path, PLOT if is_plot else None)
+    paths.check()
+    if getattr(args, "trials", None) is not None:
+        check_number("--trials", args.trials, MIN_TRIALS)
+
+
 def _loop(args: argparse.Namespace) -> int:
-    if not 10 <= args.cycles <= 600_000:
-        raise InputError(f"--cycles {args.cycles}: must be 10..600000")
+    from hil.faults.spec import parse_fault_spec
+    from hil.outputs import OutputWriter, check_number
+    from hil.reliability.report import RUN_CYCLES, run_experiment
+
+    if args.cycles is None:
+        args.cycles = RUN_CYCLES
+    check_number("--cycles", args.cycles, MIN_CYCLES, MAX_CYCLES)
+    _check(args, ("--json", args.json, False), ("--plot", args.plot, True))
     spec = "; ".join(args.fault)
+    parse_fault_spec(spec)  # InputError (one line) before the loop runs
     reaction, trace, nominal = run_experiment(spec, args.cycles)
     row = reaction.row()
     row["voltage_identical_to_fault_free"] = bool((trace.ecu_voltage_raw == nominal.ecu_voltage_raw).all())
@@ -95,13 +117,13 @@ def _loop(args: argparse.Namespace) -> int:
           f"(max {row['max_belief_error_n']:.0f} N)")
     print(f"corner drove while the ECU commanded DriveEnable 0 in {row['unwanted_drive_cycles']} cycles; "
           f"the ECU commanded drive the corner did not apply in {row['lost_drive_cycles']} cycles")
-    if args.json is not None:
-        args.json.write_text(json.dumps(row, indent=1, default=str) + "\n")
+    outputs = OutputWriter()
+    outputs.text("--json", args.json, json.dumps(row, indent=1, default=str) + "\n")
     if args.plot is not None:
         from hil.plots.faults import plot_fault_run
 
-        plot_fault_run(reaction, trace, nominal, args.plot)
-    return 0
+        outputs.file("--plot", args.plot, lambda tmp: plot_fault_run(reaction, trace, nominal, tmp))
+    return outputs.report()
 
 
 def _load(args: argparse.Namespace) -> int:
@@ -114,12 +136,13 @@ def _load(args: argparse.Namespace) -> int:
     from hil.bus.managed import start_managed_bus
     from hil.bus.load import bus_load
     from hil.faults.babbler import Babbler, frames_per_ms_for_load
+    from firmware_model.com_contract import load_contract
+    from hil.outputs import check_number
     from hil.process.supervisor import Supervisor
 
-    if not 0 <= args.load_factor <= 10:
-        raise InputError(f"--load-factor {args.load_factor}: must be 0..10")
-    if not 0 < args.duration <= 60:
-        raise InputError(f"--duration {args.duration}: must be in (0, 60] s")
+    check_number("--load-factor", args.load_factor, 0.0, MAX_LOAD_FACTOR)
+    check_number("--duration", args.duration, 0.0, MAX_LOAD_DURATION_S, lo_open=True, unit="s")
+    _check(args, ("--json", args.json, False))
     per_ms = frames_per_ms_for_load(args.load_factor * bus_load(load_contract()).total_worst)
     with tempfile.TemporaryDirectory(prefix="emb-hil-load-") as tmp, Supervisor(Path(tmp)) as sup, \
             contextlib.ExitStack() as stack:
@@ -155,8 +178,16 @@ def _load(args: argparse.Namespace) -> int:
 
 
 def e2e_results(args: argparse.Namespace) -> dict[str, list[dict]]:
-    if args.trials < 1000:
-        raise InputError(f"--trials {args.trials}: at least 1000")
+    from firmware_model.com_contract import CONTRACT_FRAMES, load_contract
+    from hil.outputs import check_number
+    from hil.reliability.e2e_coverage import (
+        contract_bit_errors,
+        e2e_config,
+        random_corruption,
+        realistic_frames,
+    )
+
+    check_number("--trials", args.trials, MIN_TRIALS)
     contract = load_contract()
     exhaustive = []
     for weight in range(1, args.max_weight + 1):
@@ -175,10 +206,14 @@ def e2e_results(args: argparse.Namespace) -> dict[str, list[dict]]:
 
 
 def _e2e(args: argparse.Namespace) -> int:
+    from hil.outputs import OutputWriter
+
+    _check(args, ("--json", args.json, False))
     results = e2e_results(args)
-    if args.json is not None:
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
-    return 0 if all(r["missed"] == 0 for r in results["exhaustive"]) else 1
+    outputs = OutputWriter()
+    outputs.text("--json", args.json, json.dumps(results, indent=1) + "\n")
+    missed = any(r["missed"] for r in results["exhaustive"])
+    return outputs.report() or (1 if missed else 0)
 
 
 def e2e_markdown(results: dict[str, list[dict]]) -> str:
@@ -200,19 +235,22 @@ def e2e_markdown(results: dict[str, list[dict]]) -> str:
 
 
 def _report(args: argparse.Namespace) -> int:
-    def progress(i: int, n: int, name: str) -> None:
-        print(f"emb-hil faults report: {i}/{n} {name}", file=sys.stderr, flush=True)
+    from hil.commands._progress import Progress
+    from hil.outputs import OutputWriter
+    from hil.reliability.report import markdown_table, run_all
 
-    rows = run_all(progress=progress)
+    _check(args, ("--json", args.json, False), ("--markdown", args.markdown, False))
+    with Progress("emb-hil faults report", unit="experiments") as bar:
+        rows = run_all(progress=lambda i, n, name: bar.update(i, n, note=name))
     table = markdown_table(rows)
     print(table)
     results = e2e_results(args)
     e2e_table = e2e_markdown(results)
     print(e2e_table)
-    if args.markdown is not None:
-        args.markdown.write_text(table + "\n\n" + e2e_table + "\n")
+    outputs = OutputWriter()
+    outputs.text("--markdown", args.markdown, table + "\n\n" + e2e_table + "\n")
     if args.json is not None:
         doc = {"reactions": [{**r.row(), "expect": e.expect, "voltage_identical": same} for e, r, same in rows],
                **results}
-        args.json.write_text(json.dumps(doc, indent=1, default=str) + "\n")
-    return 0
+        outputs.text("--json", args.json, json.dumps(doc, indent=1, default=str) + "\n")
+    return outputs.report()

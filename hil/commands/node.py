@@ -3,14 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import json
-import signal
 import sys
-import threading
-
-from hil.nodes.main import add_arguments as add_node_process_arguments
-from hil.nodes.main import run_node
-from hil.nodes.factory import options_from_args
 
 NAME = "node"
 HELP = "run one node (plant, ecu or vcu) alone on a CAN bus, e.g. against real hardware"
@@ -29,12 +22,15 @@ The bus flags are those of `emb-hil run`; the default bus here is emb-mesh and n
 (python -m can.logger -i emb-mesh -c DIR records it); or --channel
 ws://127.0.0.1:PORT/ of a running python-can-remote server (python -m can_remote
 --interface=virtual -H 127.0.0.1 -p PORT), --bus socketcan --channel vcan0, or
-python-can's configuration. Stops on Ctrl-C or SIGTERM,
-after --max-wall seconds, or when its part is done (plant/vcu: the scenario).
+python-can's configuration. Stops on Ctrl-C or SIGTERM (exit code 130 / 143),
+after --max-wall seconds, or when its part is done (plant/vcu: the scenario). Every
+input and output (--stats) is checked before the node is built (exit code 2).
 """
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from hil.nodes.main import add_arguments as add_node_process_arguments
+
     add_node_process_arguments(parser)
     parser.set_defaults(exit_when_finished=True)
     parser.add_argument("--keep-running", dest="exit_when_finished", action="store_false",
@@ -42,18 +38,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    stop = threading.Event()
+    import json
+    import signal
+    import threading
 
-    def on_signal(_signum: int, _frame: object) -> None:
+    from hil.nodes.factory import options_from_args
+    from hil.nodes.main import run_node
+
+    stop = threading.Event()
+    received: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        received.append(signum)
         stop.set()
 
+    options = options_from_args(args)
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        code = run_node(args.role, options_from_args(args), args, stop)
+        code = run_node(args.role, options, args, stop)
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
-    if args.stats is not None and args.stats.exists():
-        sent = json.loads(args.stats.read_text()).get("sent", {})
-        print(f"emb-hil node {args.role}: frames sent {sent}", file=sys.stderr)
+    if args.stats is not None and args.stats.is_file():
+        try:
+            sent = json.loads(args.stats.read_text()).get("sent", {})
+            print(f"emb-hil node {args.role}: frames sent {sent}", file=sys.stderr)
+        except (OSError, ValueError):
+            pass  # run_node said why the file is not there
+    if received:
+        print(f"emb-hil node {args.role}: stopped by {signal.Signals(received[0]).name}",
+              file=sys.stderr)
+        return 128 + received[0]
     return code

@@ -6,36 +6,51 @@ import argparse
 import json
 from pathlib import Path
 
-from firmware_model.errors import InputError
-from plant.openloop import PROFILES, run_profile
-from plant.params import DEFAULT_PARAMS_PATH, load_params
-
 NAME = "openloop"
 HELP = "run the plant open loop on a voltage profile (paper Fig. 4): events, JSON, PNG"
-DESCRIPTION = (
-    "Integrate the full nonlinear EMB corner model (compiled fixed-step RK4) from rest\n"
-    "on a named voltage profile and report the gap events (pad reaches / leaves the\n"
-    "disc, interpolated between steps), spindle positions, the peak clamp force and\n"
-    "the real-time factor of the integration.\n\nprofiles:\n"
-    + "\n".join(f"  {p.name:14s} {p.description}" for p in PROFILES.values())
-)
+MAX_DT_S = 1e-3  # the RK4 step must resolve the 1 ms control period
+
+
+def _description() -> str:
+    from plant.openloop import PROFILES
+
+    return (
+        "Integrate the full nonlinear EMB corner model (compiled fixed-step RK4) from rest\n"
+        "on a named voltage profile and report the gap events (pad reaches / leaves the\n"
+        "disc, interpolated between steps), spindle positions, the peak clamp force and\n"
+        "the real-time factor of the integration.\n\nprofiles:\n"
+        + "\n".join(f"  {p.name:14s} {p.description}" for p in PROFILES.values())
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from hil.outputs import number
+    from plant.openloop import PROFILES
+
+    parser.description = _description()
     parser.add_argument("--profile", default="paper-fig4", choices=sorted(PROFILES),
                         help="voltage profile (default: paper-fig4)")
     parser.add_argument("--params", metavar="FILE",
                         help="plant parameter TOML (default: plant/data/emb_default.toml)")
-    parser.add_argument("--dt", type=float, metavar="S", dest="dt_s",
+    parser.add_argument("--dt", **number(0.0, MAX_DT_S, lo_open=True, hi_open=True, unit="s"),
+                        metavar="S", dest="dt_s",
                         help="RK4 step in s (default: derived from the fastest mode)")
     parser.add_argument("--json", metavar="PATH", help="write the figures as JSON")
-    parser.add_argument("--plot", metavar="PATH", help="write the Fig. 4 panels as PNG")
+    parser.add_argument("--plot", metavar="PATH",
+                        help="write the Fig. 4 panels (.png, .pdf, .svg, ...)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil.outputs import PLOT, OutputWriter, PathCheck, check_number
+    from plant.openloop import PROFILES, run_profile
+    from plant.params import DEFAULT_PARAMS_PATH
+    from plant.physics import load_checked_params as load_params
+
+    PathCheck().input("--params", args.params or DEFAULT_PARAMS_PATH) \
+        .output("--json", args.json).output("--plot", args.plot, PLOT).check()
+    if args.dt_s is not None:
+        check_number("--dt", args.dt_s, 0.0, MAX_DT_S, lo_open=True, hi_open=True, unit="s")
     params = load_params(args.params)
-    if args.dt_s is not None and not (args.dt_s > 0 and args.dt_s < 1e-3):
-        raise InputError(f"--dt: must be in (0, 1e-3) s, got {args.dt_s!r}")
     result = run_profile(params, PROFILES[args.profile], args.dt_s)
     summary = result.summary()
     summary["params_file"] = str(Path(args.params).resolve() if args.params
@@ -51,13 +66,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"  integration    {summary['sim_s']:.3f} s simulated in {summary['wall_s']:.4f} s "
           f"wall (real-time factor {summary['realtime_factor']:.0f}), dt = "
           f"{summary['dt_s']:.3e} s, {summary['steps']} steps")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
+    outputs = OutputWriter()
+    if outputs.text("--json", args.json, json.dumps(summary, indent=2) + "\n"):
         print(f"  wrote {args.json}")
     if args.plot:
         from hil.plots.open_loop import plot_openloop
+
         label = args.params or "plant/data/emb_default.toml"
-        plot_openloop(result, args.plot, params_label=label, gap_m=params.pad_gap_m)
-        print(f"  wrote {args.plot}")
-    return 0
+        if outputs.file("--plot", args.plot, lambda tmp: plot_openloop(
+                result, tmp, params_label=label, gap_m=params.pad_gap_m)):
+            print(f"  wrote {args.plot}")
+    return outputs.report()

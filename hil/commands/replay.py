@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import sys
-import time
 from collections.abc import Callable
-from pathlib import Path
-
-from firmware_model.errors import InputError
-from hil.bus.selection import add_bus_arguments
 
 NAME = "replay"
+MAX_SPEED = 1000.0  # playback time scale
+MAX_SPIN_MS = 1000.0
+MAX_START_DELAY_S = 3600.0
 HELP = "replay a CAN log into a fresh ECU or plant (and compare), or onto a bus"
 DESCRIPTION = """\
 Replay a recorded CAN log (any format python-can reads: .asc .blf .log .trc .csv).
@@ -39,15 +36,21 @@ input logged < 2 ms before the ECU's voltage frame may have been in flight when 
 task sampled the bus: the assignment that reproduces the logged outputs is searched.
 
 Frames outside the DBC and error frames are skipped and counted. A truncated,
-corrupt or empty log is an error (exit 2) naming the file and the position."""
+corrupt or empty log is an error (exit 2) naming the file and the position. Every
+file and number is checked before the replay (exit 2); an output that cannot be
+written is one line and exit code 1, the others are still written."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from hil.bus.selection import add_bus_arguments
+    from hil.outputs import number
+
     parser.add_argument("log", metavar="LOG", help="the CAN log to replay")
     parser.add_argument("--into", required=True, choices=sorted(TARGETS),
                         help="what to replay the log into")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
-    parser.add_argument("--plot", metavar="PATH", help="write a PNG plot of the replay")
+    parser.add_argument("--plot", metavar="PATH",
+                        help="write a plot of the replay (.png, .pdf, .svg, ...)")
     parser.add_argument("--dbc", metavar="PATH", help="DBC of the bus (default dbc/emb.dbc)")
     resim = parser.add_argument_group("ecu / plant")
     resim.add_argument("--cycle-rule", default="sequence", choices=("sequence", "time", "aligned"),
@@ -61,46 +64,50 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="plant: allowed |difference| of a signal in raw LSBs "
                        "(repeatable; overrides the documented defaults)")
     play = parser.add_argument_group("bus")
-    play.add_argument("--speed", type=float, default=1.0,
+    play.add_argument("--speed", **number(0.0, MAX_SPEED, lo_open=True), default=1.0,
                       help="time scale of the playback (2 = twice as fast); default 1")
     play.add_argument("--loop", action="store_true",
                       help="repeat the log (bounded by --max-loops and --max-duration)")
-    play.add_argument("--max-loops", type=int, default=10,
+    play.add_argument("--max-loops", **number(1, integer=True), default=10,
                       help="with --loop: at most this many passes (default 10)")
-    play.add_argument("--max-duration", type=float, default=600.0, metavar="S",
+    play.add_argument("--max-duration", **number(0.0, lo_open=True, unit="s"), default=600.0,
+                      metavar="S",
                       help="stop the playback after S seconds of schedule (default 600)")
     play.add_argument("--pacer", default="own", choices=("own", "messagesync"),
                       help="pacing loop: own (sleep then spin, default) or python-can's "
                       "MessageSync (for comparison)")
-    play.add_argument("--spin-ms", type=float, default=2.0, metavar="MS",
+    play.add_argument("--spin-ms", **number(0.0, MAX_SPIN_MS, unit="ms"), default=2.0,
+                      metavar="MS",
                       help="own pacer: spin (busy-wait) this long before each frame "
                       "instead of sleeping (default 2; less on an overloaded machine)")
-    play.add_argument("--start-delay", type=float, default=0.0, metavar="S",
+    play.add_argument("--start-delay", **number(0.0, MAX_START_DELAY_S, unit="s"),
+                      default=0.0, metavar="S",
                       help="wait S seconds after opening the bus before playing "
                       "(time for other tools to join a bus this command started)")
     add_bus_arguments(parser)
 
 
-def _progress_printer(
-    label: str, unit: str = "frames", every_s: float = 2.0
-) -> Callable[[int, int], None]:
-    last = [time.monotonic()]
+def _progress(label: str, unit: str = "frames"):  # noqa: ANN202 - hil.commands._progress.Progress
+    from hil.commands._progress import Progress
 
-    def progress(done: int, total: int) -> None:
-        now = time.monotonic()
-        if now - last[0] >= every_s:
-            last[0] = now
-            print(f"{label}: {done}/{total} {unit}", file=sys.stderr, flush=True)
-
-    return progress
+    return Progress(label, unit=unit)
 
 
-def _write_json(path: str | None, doc: dict) -> None:
-    if path:
-        try:
-            Path(path).write_text(json.dumps(doc, indent=1) + "\n")
-        except OSError as err:
-            raise InputError(f"--json {path}: cannot write ({err.strerror or err})") from None
+def check_inputs(args: argparse.Namespace) -> None:
+    """Every file and number of the replay, before any of it (InputError)."""
+    from hil.outputs import PLOT, PathCheck, check_number
+
+    paths = PathCheck().input("LOG", args.log).input("--dbc", args.dbc)
+    paths.input("--tables", args.tables).input("--params", args.params)
+    paths.input("--can-config", args.can_config)
+    paths.output("--json", args.json).output("--plot", args.plot, PLOT)
+    paths.check()
+    # values given in code (tests, other tools) get the flags' own checks
+    check_number("--speed", args.speed, 0.0, MAX_SPEED, lo_open=True)
+    check_number("--max-loops", args.max_loops, 1)
+    check_number("--max-duration", args.max_duration, 0.0, lo_open=True, unit="s")
+    check_number("--spin-ms", args.spin_ms, 0.0, MAX_SPIN_MS, unit="ms")
+    check_number("--start-delay", args.start_delay, 0.0, MAX_START_DELAY_S, unit="s")
 
 
 def _run_ecu(args: argparse.Namespace) -> int:
@@ -108,9 +115,9 @@ def _run_ecu(args: argparse.Namespace) -> int:
     from hil.replay.ecu import replay_into_ecu
 
     log = read_log(args.log)
-    report = replay_into_ecu(log, tables_path=args.tables, dbc_path=args.dbc,
-                             cycle_rule=args.cycle_rule,
-                             progress=_progress_printer("replay ecu", "cycles"))
+    with _progress("replay ecu", "cycles") as bar:
+        report = replay_into_ecu(log, tables_path=args.tables, dbc_path=args.dbc,
+                                 cycle_rule=args.cycle_rule, progress=bar.update)
     return _finish_resim(args, report)
 
 
@@ -120,9 +127,10 @@ def _run_plant(args: argparse.Namespace) -> int:
 
     tolerances = parse_tolerances(args.tolerance)
     log = read_log(args.log)
-    report = replay_into_plant(log, params_path=args.params, dbc_path=args.dbc,
-                               cycle_rule=args.cycle_rule, tolerances_raw=tolerances,
-                               progress=_progress_printer("replay plant", "cycles"))
+    with _progress("replay plant", "cycles") as bar:
+        report = replay_into_plant(log, params_path=args.params, dbc_path=args.dbc,
+                                   cycle_rule=args.cycle_rule, tolerances_raw=tolerances,
+                                   progress=bar.update)
     return _finish_resim(args, report)
 
 
@@ -135,36 +143,34 @@ def _print(text: str) -> None:
 
 
 def _finish_resim(args: argparse.Namespace, report) -> int:  # type: ignore[no-untyped-def]
+    from hil.outputs import OutputWriter
+
     _print(report.format_text())
-    _write_json(args.json, report.to_dict())
+    outputs = OutputWriter()
+    outputs.text("--json", args.json, json.dumps(report.to_dict(), indent=1) + "\n")
     if args.plot:
         from hil.replay.report import plot_report
 
-        plot_report(report, args.plot)
-    return report.exit_code
+        outputs.file("--plot", args.plot, lambda tmp: plot_report(report, tmp))
+    return report.exit_code or outputs.report()
 
 
 def _run_bus(args: argparse.Namespace) -> int:
-    from hil.bus.selection import close_bus, open_bus, spec_from_args
-    from hil.bus.managed import start_managed_bus
-    from hil.logs.reader import read_log
-    from hil.replay.bus import play, plot_timing
-    from hil.process.supervisor import Supervisor, raise_on_signals
+    import contextlib
+    import time
 
-    if not args.speed > 0:
-        raise InputError(f"--speed {args.speed}: must be > 0")
-    if args.max_loops < 1:
-        raise InputError(f"--max-loops {args.max_loops}: must be >= 1")
-    if not args.max_duration > 0:
-        raise InputError(f"--max-duration {args.max_duration}: must be > 0")
-    if not args.spin_ms >= 0:
-        raise InputError(f"--spin-ms {args.spin_ms}: must be >= 0")
-    if args.start_delay < 0:
-        raise InputError(f"--start-delay {args.start_delay}: must be >= 0")
+    from hil.bus.managed import start_managed_bus
+    from hil.bus.selection import close_bus, open_bus, spec_from_args
+    from hil.logs.reader import read_log
+    from hil.outputs import OutputWriter
+    from hil.process.supervisor import Supervisor, raise_on_signals
+    from hil.replay.bus import play, plot_timing
+
     log = read_log(args.log)
     spec = spec_from_args(args)
     loops = args.max_loops if args.loop else 1
-    with raise_on_signals(), Supervisor() as supervisor, contextlib.ExitStack() as stack:
+    with raise_on_signals(), Supervisor() as supervisor, contextlib.ExitStack() as stack, \
+            _progress("replay") as bar:
         if spec.needs_managed_bus:
             server = start_managed_bus(spec, supervisor)
             stack.callback(server.stop)  # also when open_bus below fails
@@ -177,7 +183,7 @@ def _run_bus(args: argparse.Namespace) -> int:
             result = play(log.frames, bus, speed=args.speed, loops=loops,
                           max_duration_s=args.max_duration, pacer=args.pacer,
                           spin_s=args.spin_ms * 1e-3,
-                          progress=_progress_printer("replay"))
+                          progress=bar.update)
         finally:
             close_bus(bus)
     summary = {"mode": "bus", "log": log.summary(), "bus": spec.describe(), **result.summary()}
@@ -190,10 +196,11 @@ def _run_bus(args: argparse.Namespace) -> int:
         + (f"; skipped {s['skipped_error_frames']} error frames" if s["skipped_error_frames"]
            else "")
     )
-    _write_json(args.json, summary)
+    outputs = OutputWriter()
+    outputs.text("--json", args.json, json.dumps(summary, indent=1) + "\n")
     if args.plot:
-        plot_timing(result, log, args.plot)
-    return 0
+        outputs.file("--plot", args.plot, lambda tmp: plot_timing(result, log, tmp))
+    return outputs.report()
 
 
 #: --into target -> handler (a registry, not an if-chain)
@@ -205,4 +212,5 @@ TARGETS: dict[str, Callable[[argparse.Namespace], int]] = {
 
 
 def run(args: argparse.Namespace) -> int:
+    check_inputs(args)
     return TARGETS[args.into](args)

@@ -4,29 +4,33 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-
-from hil.sim.closed_loop import (CONTROLLERS, DEFAULT_RATE_HZ, make_controller, run_closed_loop,
-                             write_trajectory_json)
-from hil.sim.metrics import tracking_metrics
-from hil.scenarios import SCENARIOS, get_scenario
-from plant.corner import BrakeCorner
-from plant.params import load_params
 
 NAME = "sim"
 HELP = "run a scenario in the one-process closed loop (fuzzy controller + plant), report metrics"
-DESCRIPTION = (
-    "Closed loop without a bus: every controller cycle (1 ms at 1000 Hz) the measured\n"
-    "clamp force is quantised as its CAN signal (1 N), the VCU request is the scenario's\n"
-    "command sampled every 10 ms (1 N), the controller maps the raw force error to the\n"
-    "raw voltage (0.01 V) and the plant integrates with that voltage held.\n"
-    f"Scenarios: {', '.join(SCENARIOS)}. Controllers: {', '.join(CONTROLLERS)}.\n"
-    "Prints the metrics (hil/sim/metrics.py) as JSON; --json also stores the trajectory,\n"
-    "--plot draws the paper's Figs. 7-9 (force, spindle position, motor speed) + voltage."
-)
+
+
+def _description() -> str:
+    from hil.scenarios import SCENARIOS
+    from hil.sim.closed_loop import CONTROLLERS
+
+    return (
+        "Closed loop without a bus: every controller cycle (1 ms at 1000 Hz) the measured\n"
+        "clamp force is quantised as its CAN signal (1 N), the VCU request is the scenario's\n"
+        "command sampled every 10 ms (1 N), the controller maps the raw force error to the\n"
+        "raw voltage (0.01 V) and the plant integrates with that voltage held.\n"
+        f"Scenarios: {', '.join(SCENARIOS)}. Controllers: {', '.join(CONTROLLERS)}.\n"
+        "Prints the metrics (hil/sim/metrics.py) as JSON; --json also stores the trajectory,\n"
+        "--plot draws the paper's Figs. 7-9 (force, spindle position, motor speed) + voltage.\n"
+        "Files are checked before the run (exit 2); an output that cannot be written is one\n"
+        "line and exit code 1, the others are still written."
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from hil.scenarios import SCENARIOS
+    from hil.sim.closed_loop import CONTROLLERS, DEFAULT_RATE_HZ
+
+    parser.description = _description()
     parser.add_argument("--scenario", default="paper-fig7", choices=list(SCENARIOS),
                         help="command scenario (default: paper-fig7)")
     parser.add_argument("--controller", default="fuzzy-fixed", choices=list(CONTROLLERS),
@@ -36,29 +40,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="controller rate, a multiple of 100 Hz (default: 1000)")
     parser.add_argument("--params", metavar="FILE", help="plant parameter TOML (default: packaged)")
     parser.add_argument("--json", metavar="PATH", help="write metrics and trajectory as JSON")
-    parser.add_argument("--plot", metavar="PATH", help="write the report plot (PNG)")
+    parser.add_argument("--plot", metavar="PATH", help="write the report plot (.png, .pdf, .svg, ...)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil.commands._progress import Progress
+    from hil.outputs import PLOT, OutputWriter, PathCheck
+    from hil.scenarios import get_scenario
+    from hil.sim.closed_loop import (make_controller, run_closed_loop, vcu_every_cycles,
+                                     write_trajectory_json)
+    from hil.sim.metrics import tracking_metrics
+    from plant.corner import BrakeCorner
+    from plant.physics import load_checked_params as load_params
+
+    PathCheck().input("--params", args.params).output("--json", args.json) \
+        .output("--plot", args.plot, PLOT).check()
+    vcu_every_cycles(args.rate_hz)  # InputError before the run
     scenario = get_scenario(args.scenario)
     corner = BrakeCorner(load_params(args.params))
     controller = make_controller(args.controller, args.params)
-
-    def progress(done: int, total: int) -> None:
-        print(f"\rsim {scenario.name}: {100 * done // total:3d} %", end="", file=sys.stderr,
-              flush=True)
-
-    result = run_closed_loop(scenario, controller, corner, rate_hz=args.rate_hz,
-                             controller_name=args.controller, progress=progress)
-    print(file=sys.stderr)
+    with Progress(f"sim {scenario.name}", unit="cycles") as progress:
+        result = run_closed_loop(scenario, controller, corner, rate_hz=args.rate_hz,
+                                 controller_name=args.controller, progress=progress.update)
     metrics = tracking_metrics(result.t_s, result.command_n, result.clamp_force_n,
                                result.voltage_v, scenario.settle_from_s)
     print(json.dumps({"scenario": scenario.name, "controller": args.controller,
                       "rate_hz": args.rate_hz, **metrics}))
-    if args.json:
-        write_trajectory_json(result, metrics, args.json)
+    outputs = OutputWriter()
+    outputs.file("--json", args.json, lambda tmp: write_trajectory_json(result, metrics, tmp))
     if args.plot:
         from hil.plots.closed_loop import plot_closed_loop
 
-        plot_closed_loop(result, args.plot, metrics)
-    return 0
+        outputs.file("--plot", args.plot, lambda tmp: plot_closed_loop(result, tmp, metrics))
+    return outputs.report()

@@ -21,11 +21,21 @@ from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, 
 from firmware_model.ecu import EcuTask
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
-from plant.calibration import table_for_params
+from firmware_model.stiffness_table import StiffnessTable, default_table
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
 
 INPUT_EVERY = period_cycles(CORNER_MOTOR_STATE)  # MotorState and BrakeRequest: every 10th cycle
+
+
+def _stiffness(params_path) -> StiffnessTable:  # noqa: ANN001 - a path or None
+    """The packaged calibration, or with ``--params`` the one built from that brake
+    (:func:`plant.calibration.table_for_params`; it imports the plant model, so only then)."""
+    if params_path is None:
+        return default_table()
+    from plant.calibration import table_for_params
+
+    return table_for_params(params_path)
 
 
 class EcuNode:
@@ -54,7 +64,7 @@ class EcuNode:
     @classmethod
     def create(cls, options) -> EcuNode:  # noqa: ANN001 - hil.nodes.factory.NodeOptions
         controller = FixedFuzzyController.load(options.tables_path)
-        stiffness = table_for_params(options.params_path)  # calibrated to the run's brake
+        stiffness = _stiffness(options.params_path)  # calibrated to the run's brake
         EcuTask(controller, stiffness=stiffness).step([])  # warm-up (first-call costs)
         return cls(EcuTask(controller, stiffness=stiffness), options.period_s, options.cycles,
                    options.spin_s)

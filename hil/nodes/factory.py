@@ -32,10 +32,13 @@ from firmware_model.com_contract import (
 )
 from firmware_model.errors import InputError
 from hil.faults.spec import ROLE_SALT, FaultPlan, FaultSpec, parse_fault_spec
+from hil.outputs import check_number, number
 from hil.scenarios import get_scenario
 
 PERIOD_S = TASK_PERIOD_MS * 1e-3  # the ECU task period T, s (firmware_model.com)
 DEFAULT_RT_PRIORITY = 50
+MAX_RT_PRIORITY = 99  # SCHED_FIFO priorities are 1..99 (0: the normal scheduler)
+MAX_DURATION_S = 3600.0
 
 
 @dataclass(frozen=True)
@@ -62,9 +65,13 @@ class NodeOptions:
         if self.faults:
             parse_fault_spec(self.faults)  # InputError (one line) for a bad SPEC
         if self.duration_s_override is not None and not (
-            0 < self.duration_s_override <= 3600
+            0 < self.duration_s_override <= MAX_DURATION_S
         ):
-            raise InputError(f"--duration {self.duration_s_override}: must be in (0, 3600] s")
+            raise InputError(f"--duration {self.duration_s_override}: must be in "
+                             f"(0, {MAX_DURATION_S:g}] s")
+        check_number("--spin", self.spin_s, 0.0, self.period_s, unit="s")
+        check_number("--rt-priority", self.rt_priority, 0, MAX_RT_PRIORITY)
+        check_number("--max-wall", self.max_wall_s, 0.0, lo_open=True, unit="s")
 
     @property
     def duration_s(self) -> float:
@@ -98,15 +105,18 @@ class NodeOptions:
 
 def add_node_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="paper-fig7", help="scenario name (hil.scenarios)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="override the scenario's duration (s)")
+    parser.add_argument("--duration", **number(0.0, MAX_DURATION_S, lo_open=True, unit="s"),
+                        default=None, metavar="S", help="override the scenario's duration (s)")
     parser.add_argument("--params", type=Path, default=None, metavar="TOML",
                         help="plant parameter file (default plant/data/emb_default.toml)")
     parser.add_argument("--tables", type=Path, default=None, metavar="JSON",
                         help="fixed-point controller tables (default: shipped tables)")
-    parser.add_argument("--spin", type=float, default=3e-4, metavar="S",
-                        help="realtime ECU: busy-poll this long before each release (s)")
-    parser.add_argument("--rt-priority", type=int, default=None, metavar="N",
+    parser.add_argument("--spin", **number(0.0, PERIOD_S, unit="s"), default=3e-4,
+                        metavar="S",
+                        help="realtime ECU: busy-poll this long before each release (s, at "
+                        "most one period)")
+    parser.add_argument("--rt-priority", **number(0, MAX_RT_PRIORITY, integer=True),
+                        default=None, metavar="N",
                         help="SCHED_FIFO priority 1..99 for the nodes and the bus server, "
                         "0 = normal scheduler (default: 50 in `run --mode realtime`, else 0); "
                         "without CAP_SYS_NICE it is refused and the stats say so")

@@ -12,7 +12,9 @@ A thin wrapper around :class:`hil.nodes.base.NodeRunner` and the node factories 
 4. always: write ``--stats`` JSON (frame counts, node stats, timing, the injected
    faults under ``faults``), close the bus.
 
-Exit codes: 0 stopped or finished; 2 bad input; 3 bus lost; 4 no go signal.
+Exit codes: 0 stopped or finished; 1 the ``--stats`` file could not be written; 2 bad
+input (every input and output is checked before the node is built); 3 bus lost; 4 no
+go signal.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pathlib import Path
 
 from firmware_model.errors import InputError
 from hil.bus.selection import add_bus_arguments, close_bus, id_filters, open_bus, spec_from_args
+from hil.outputs import PathCheck, check_number, number, write_text
 from hil.timing.clock import request_fifo_priority
 from hil.nodes.base import MODES, BusLost, NodeRunner
 from hil.timing.placement import parse_cpus, pin_self
@@ -56,11 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) ->
     parser.add_argument("--go-file", type=Path, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--stats", type=Path, default=None, metavar="PATH",
                         help="write the node's frame counts and timing as JSON on exit")
-    parser.add_argument("--max-wall", type=float, default=3600.0, metavar="S",
-                        help="stop after this many wall seconds (default 3600)")
+    parser.add_argument("--max-wall", **number(0.0, lo_open=True, unit="s"), default=3600.0,
+                        metavar="S", help="stop after this many wall seconds (default 3600)")
     parser.add_argument("--exit-when-finished", action="store_true",
                         help="exit when the node's part of the scenario is done")
-    parser.add_argument("--lockstep-spin", type=float, default=0.0, metavar="S",
+    parser.add_argument("--lockstep-spin", **number(0.0, MAX_LOCKSTEP_SPIN_S, unit="s"),
+                        default=0.0, metavar="S",
                         help="lockstep: busy-poll this long for the next frame before blocking "
                         f"(s, 0..{MAX_LOCKSTEP_SPIN_S}; default 0; `emb-hil run` sets it for a "
                         "corner and an ECU on CPUs of their own, hil/timing/placement.py)")
@@ -83,11 +87,16 @@ def _wait_go(go_file: Path, stop: threading.Event, timeout_s: float) -> float | 
 
 def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
              stop: threading.Event) -> int:
-    """Build, connect, run and report one node; returns the exit code."""
+    """Build, connect, run and report one node; returns the exit code. Every input is
+    checked first (InputError); a ``--stats`` file that cannot be written is one line
+    on stderr and exit code 1."""
     check_fault_mode(options, args.mode)  # InputError before anything starts
-    if not 0.0 <= args.lockstep_spin <= MAX_LOCKSTEP_SPIN_S:
-        raise InputError(f"--lockstep-spin {args.lockstep_spin}: must be in "
-                         f"[0, {MAX_LOCKSTEP_SPIN_S}] s")
+    check_number("--lockstep-spin", args.lockstep_spin, 0.0, MAX_LOCKSTEP_SPIN_S, unit="s")
+    check_number("--max-wall", args.max_wall, 0.0, lo_open=True, unit="s")
+    paths = PathCheck().input("--params", options.params_path).input("--tables", options.tables_path)
+    paths.input("--can-config", getattr(args, "can_config", None))
+    paths.output("--stats", args.stats)
+    paths.check()
     if args.lockstep_spin and args.mode != "lockstep":
         raise InputError("--lockstep-spin applies to --mode lockstep only (realtime: --spin)")
     if args.lockstep_spin and options.rt_priority > 0:
@@ -118,29 +127,32 @@ def run_node(role: str, options: NodeOptions, args: argparse.Namespace,
         if args.ready_file is not None:
             args.ready_file.write_text(str(os.getpid()))
         t0_s = None
+        go = True
         if args.go_file is not None:
             t0_s = _wait_go(args.go_file, stop, 60.0)
-            if t0_s is None:
-                return 0 if stop.is_set() else EXIT_NO_GO
-        runner.run(args.mode, t0_s)
+            if t0_s is None:  # stopped while waiting, or no go within the bound
+                go, code = False, 0 if stop.is_set() else EXIT_NO_GO
+        if go:
+            runner.run(args.mode, t0_s)
     except BusLost as err:
         print(f"emb-hil node {role}: {err}", file=sys.stderr)
         code = EXIT_BUS_LOST
     finally:
         if args.stats is not None:
-            tmp = args.stats.with_suffix(".tmp")
             stats = {**runner.stats(), "scheduler": scheduler, "cpus": placed,
                      "lockstep_spin_s": args.lockstep_spin}
-            tmp.write_text(json.dumps(stats, indent=1))
-            tmp.replace(args.stats)
+            try:
+                # whole or not at all; read at once by the run, so not synced to disk
+                write_text(args.stats, json.dumps(stats, indent=1), sync=False)
+            except OSError as err:
+                print(f"emb-hil node {role}: error: --stats {args.stats}: cannot write "
+                      f"({err.strerror or err})", file=sys.stderr)
+                code = code or 1
         close_bus(bus)
     return code
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m hil.nodes.main")
-    add_arguments(parser)
-    args = parser.parse_args(argv)
     stop = threading.Event()
 
     def on_signal(_signum: int, _frame: object) -> None:
@@ -148,10 +160,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    parser = argparse.ArgumentParser(prog="python -m hil.nodes.main")
+    add_arguments(parser)
+    role = "?"
     try:
+        args = parser.parse_args(argv)
+        role = args.role
         return run_node(args.role, options_from_args(args), args, stop)
     except InputError as err:
-        print(f"emb-hil node {args.role}: error: {err}", file=sys.stderr)
+        print(f"emb-hil node {role}: error: {err}", file=sys.stderr)
         return 2
 
 

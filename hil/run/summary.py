@@ -61,9 +61,12 @@ from hil.run.summary_text import cause_text, fault_lines, terminal_lines, work_t
 __all__ = [
     "ACTION_TOTALS", "REALTIME_TOLERANCE", "RECEIVERS", "ROLE_OF_DBC_NODE", "SENDERS",
     "build_summary", "cause_text", "fault_lines", "fault_summary", "plot",
-    "reference_closed_loop", "terminal_lines", "tolerance_check", "voltage_digest",
-    "work_text", "write_json",
+    "reference_closed_loop", "summary_json", "terminal_lines", "tolerance_check",
+    "voltage_digest", "work_text", "write_json",
 ]
+
+#: the metrics need a sample step: fewer ECU cycles than this give no metrics
+MIN_METRIC_CYCLES = 2
 
 
 def voltage_digest(frames: list[bytes]) -> str:
@@ -105,7 +108,7 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
         "ok": result.error is None,
         "error": result.error,
         "voltage_frames_sha256": voltage_digest(monitor.voltage_frames),
-        "metrics": run_metrics(monitor, options, reference),
+        "metrics": _metrics(monitor, options, reference),
         "frames": frame_summary(monitor, result.node_stats),
         "ecu_state_history": monitor.state_history,
         "timing": timing,
@@ -117,5 +120,23 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
     return summary
 
 
+def _metrics(monitor: BusMonitor, options: NodeOptions, reference: bool) -> dict[str, Any]:
+    """The ``metrics`` section; a run of fewer than MIN_METRIC_CYCLES cycles (e.g.
+    ``--duration 0.001``, or interrupted after its first cycle) has none, and says why."""
+    cycles = len(monitor.trajectory.voltage_raw)
+    if 0 < cycles < MIN_METRIC_CYCLES:
+        return {"bus": None, "note": f"no metrics for a run of {cycles} cycle(s) "
+                f"(at least {MIN_METRIC_CYCLES} needed)"}
+    return run_metrics(monitor, options, reference)
+
+
+def summary_json(summary: dict[str, Any]) -> str:
+    """The summary as the text of its JSON file."""
+    return json.dumps(summary, indent=2, sort_keys=False) + "\n"
+
+
 def write_json(summary: dict[str, Any], path: Path) -> None:
-    Path(path).write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n")
+    """Write the summary to ``path`` atomically (a failed write leaves no partial file)."""
+    from hil.outputs import write_text
+
+    write_text(path, summary_json(summary))

@@ -58,6 +58,8 @@ def terminal_lines(summary: dict[str, Any]) -> list[str]:
             f"overruns {t['overruns']}/{t['cycles']}{cause_text(t)}{work_text(t)}"
         )
     m = summary.get("metrics") or {}
+    if m.get("note"):
+        lines.append(f"metrics: {m['note']}")
     if m.get("bus"):
         lines.append("metrics (bus): " + ", ".join(
             f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in m["bus"].items()))
