@@ -32,7 +32,10 @@ STEADY_STATE_FRACTION = 0.10
 
 
 def iae_n_s(t_s: np.ndarray, command_n: np.ndarray, force_n: np.ndarray) -> float:
-    """Integral of |r - F| dt over the run, N s (rectangle rule with the sample step)."""
+    """Integral of |r - F| dt over the run, N s (rectangle rule with the sample step;
+    0 for a run of one sample, which spans no time)."""
+    if len(t_s) < 2:
+        return 0.0
     dt = float(t_s[1] - t_s[0])
     return float(np.sum(np.abs(command_n[:-1] - force_n[:-1])) * dt)
 

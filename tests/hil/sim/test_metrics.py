@@ -54,3 +54,11 @@ def test_all_metrics_keys_and_voltage():
     assert set(m) == {"iae_n_s", "rmse_n", "overshoot_pct", "rise_time_s", "settling_time_s",
                       "steady_state_error_n", "max_abs_voltage_v"}
     assert m["max_abs_voltage_v"] == max_abs_voltage_v(np.array([1.0, -23.5, 3.0])) == 23.5
+
+
+def test_a_one_sample_run_integrates_to_zero():
+    import numpy as np
+
+    from hil.sim.metrics import iae_n_s
+
+    assert iae_n_s(np.array([0.0]), np.array([1000.0]), np.array([0.0])) == 0.0
