@@ -4,7 +4,7 @@ A python-can interface (``can.Bus(interface="emb-mesh", channel=DIR)``, register
 through python-can's ``can.interface`` entry point, so ``can.logger``, ``can.player``
 and every tool built on python-can use it too). The channel is a directory; every bus
 opened on it is one node and binds a unix-domain stream socket there. A node joining
-connects to every node already present (under an ``flock`` on ``DIR/.lock``, so each
+connects to every node already present (under an ``flock`` on ``DIR/.emb-mesh.lock``, so each
 pair of nodes gets exactly one connection); a send writes the frame to every peer
 directly: one kernel hop per frame and no relay process, which is where
 python-can-remote spends its time (``emb-hil bench hil`` measures both).
@@ -33,7 +33,16 @@ What it models of a CAN bus, and what not:
   CAN controller's receive FIFO overruns. No queue grows without bound;
 * no bandwidth, arbitration or error frames (as python-can-remote and ``virtual``);
 * a node that dies (even ``kill -9``) simply leaves: its peers see the connection
-  close; its stale socket file is removed by the next node that joins.
+  close; its stale socket file is removed by the next node that joins (only files
+  provably a dead node's: :func:`hil.bus.mesh_wire.stale_node`; nothing else in the
+  channel directory is ever touched, and the last node to leave removes the lock);
+* who sent what: each connection is one other node, so a receiver knows exactly which
+  node sent each frame (:meth:`MeshBus.id_senders`: two nodes sending one identifier
+  is a bus conflict, :mod:`hil.run.loop`).
+
+The channel must be a directory this user owns and can write (:func:`check_channel`:
+a ValueError in one line otherwise, before anything is created); the filesystem root
+is refused.
 
 Only unix-domain sockets: nothing leaves the machine. The records on the sockets and
 the files in the channel directory are :mod:`hil.bus.mesh_wire`; the connections,
@@ -47,11 +56,13 @@ import contextlib
 import errno
 import fcntl
 import os
+import stat
 import select
 import socket
 import threading
 import time
 from collections import deque
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -68,9 +79,11 @@ from hil.bus.mesh_wire import (
     encode_hello,
     filters_path,
     matches,
+    node_pid,
     node_socket_path,
     publish_filters,
     read_filters,
+    remove_stale_node,
     take_records,
 )
 
@@ -78,14 +91,71 @@ INTERFACE = "emb-mesh"
 _READ_CHUNK = 1 << 16  # bytes per recv from one peer
 
 
+def check_channel(channel: Any) -> Path:
+    """The channel directory ``channel``, checked before anything is created in it:
+    ValueError (one line) for the filesystem root, a path that is not a directory, a
+    directory of another user or one its owner cannot write and search. A directory
+    that does not exist yet is checked at its nearest existing ancestor."""
+    if not channel:
+        raise ValueError("emb-mesh needs a channel: a directory shared by the nodes")
+    path = Path(str(channel))
+    if len(os.fsencode(path / f"emb-mesh-{os.getpid()}-0.sock")) > SOCKET_PATH_MAX:
+        raise ValueError(f"emb-mesh channel {path}: path too long for a unix socket")
+    resolved = path.resolve()
+    if resolved == Path(resolved.anchor):
+        raise ValueError(f"emb-mesh channel {path}: the filesystem root is no channel "
+                         "directory (give a directory of its own)")
+    probe = resolved
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    try:
+        st = probe.stat()
+    except OSError as err:
+        raise ValueError(f"emb-mesh channel {path}: {err.strerror}") from err
+    if not stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"emb-mesh channel {path}: {probe} is not a directory")
+    if probe == resolved and st.st_uid != os.getuid():
+        raise ValueError(f"emb-mesh channel {path}: owned by another user (uid {st.st_uid})")
+    if (probe == resolved and st.st_mode & 0o300 != 0o300) or not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"emb-mesh channel {path}: {probe} is not writable")
+    return path
+
+
+@contextlib.contextmanager
+def channel_lock(directory: Path, create: bool = True) -> Iterator[Path | None]:
+    """Hold the channel's join lock (``flock`` on ``.emb-mesh.lock``). The file may be
+    removed by the last node leaving (under the lock): a lock taken on a file that is no
+    longer the one at the path is taken again on the new one. ``create=False`` (a node
+    leaving): no lock file means no other node; yields None and creates nothing (the
+    directory may be being removed)."""
+    path = directory / LOCK_NAME
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CLOEXEC | (os.O_CREAT if create else 0), 0o600)
+        except FileNotFoundError:
+            if create:
+                raise
+            yield None
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            try:
+                same = os.stat(path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                yield path
+                return
+        finally:
+            os.close(fd)
+
+
 class MeshBus(can.BusABC):
     """See the module docstring. ``channel``: the directory shared by the nodes."""
 
     def __init__(self, channel: Any, can_filters: Any = None, receive_own_messages: bool = False,
                  max_pending_frames: int = 20_000, **kwargs: Any) -> None:
-        if not channel:
-            raise ValueError("emb-mesh needs a channel: a directory shared by the nodes")
-        self._dir = Path(str(channel))
+        self._dir = check_channel(channel)
         self._peers: dict[int, Peer] = {}
         # send (any thread: a Notifier's, send_periodic's) against recv: the peer table
         # and each peer's send queue change only under this lock; select waits outside it
@@ -106,6 +176,7 @@ class MeshBus(can.BusABC):
         if len(os.fsencode(self._path)) > SOCKET_PATH_MAX:
             raise ValueError(f"emb-mesh channel {self._dir}: path too long for a unix socket")
         self._dir.mkdir(mode=0o700, parents=True, exist_ok=True)
+        self._left_senders: list[tuple[int, int, set[int]]] = []  # peers gone: (serial, pid, ids)
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._joins = select.poll()
         self._readers: list[socket.socket] = [self._listener]
@@ -121,10 +192,10 @@ class MeshBus(can.BusABC):
 
     # --- membership -------------------------------------------------------------
     def _join(self) -> None:
-        with open(self._dir / LOCK_NAME, "a") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            with contextlib.suppress(FileNotFoundError):
-                self._path.unlink()  # left by a killed process whose pid we now have
+        with channel_lock(self._dir):
+            with contextlib.suppress(OSError):  # left by a killed process whose pid we have
+                if stat.S_ISSOCK(self._path.lstat().st_mode):
+                    self._path.unlink()
             self._listener.bind(str(self._path))
             self._listener.listen(64)
             self._listener.setblocking(False)
@@ -143,9 +214,7 @@ class MeshBus(can.BusABC):
         except OSError as err:
             sock.close()
             if err.errno in (errno.ECONNREFUSED, errno.ENOENT):
-                for stale in (path, filters_path(path)):
-                    with contextlib.suppress(OSError):
-                        stale.unlink()  # left by a node that died; nobody listens
+                remove_stale_node(path)  # left by a node that died (only when provably)
                 return
             raise
         self._add(sock, read_filters(filters_path(path)))
@@ -175,6 +244,8 @@ class MeshBus(can.BusABC):
         with self._lock:
             peer = self._peers.pop(fd, None)
             if peer is not None:
+                if peer.sent_ids:
+                    self._left_senders.append((peer.serial, peer.pid, peer.sent_ids))
                 peer.sock.close()
                 self._reorder()
 
@@ -189,6 +260,19 @@ class MeshBus(can.BusABC):
     @property
     def peer_count(self) -> int:
         return len(self._peers)
+
+    def id_senders(self) -> dict[int, list[int]]:
+        """Arbitration id -> the pids of the nodes (one per connection, so two nodes of
+        one process count twice) that sent this bus frames with it, peers that left
+        included; exact, from the connections the frames came on."""
+        with self._lock:
+            senders = [(p.serial, p.pid, p.sent_ids) for p in self._peers.values()]
+            senders += self._left_senders
+        out: dict[int, list[tuple[int, int]]] = {}
+        for serial, pid, ids in senders:
+            for ident in ids:
+                out.setdefault(ident, []).append((serial, pid))
+        return {ident: [pid for _, pid in sorted(nodes)] for ident, nodes in sorted(out.items())}
 
     # --- python-can hooks -----------------------------------------------------------
     def _apply_filters(self, filters: Any) -> None:
@@ -314,7 +398,10 @@ class MeshBus(can.BusABC):
             buf += part
             if len(part) < _READ_CHUNK:
                 break
+        first = len(batch)
         hellos = take_records(buf, batch)
+        if len(batch) > first:
+            peer.sent_ids.update(msg.arbitration_id for _, msg in batch[first:])
         if hellos:
             peer.filters = hellos[-1]
             self._reorder()
@@ -340,10 +427,28 @@ class MeshBus(can.BusABC):
         with contextlib.suppress(KeyError, ValueError):
             self._joins.unregister(self._listener)
         self._listener.close()
-        for own in (self._path, filters_path(self._path)):
-            with contextlib.suppress(OSError):
-                own.unlink()
+        try:
+            with channel_lock(self._dir, create=False) as lock_path:
+                for own in (self._path, filters_path(self._path)):
+                    with contextlib.suppress(OSError):
+                        own.unlink()
+                if (lock_path is not None and _own_lock_file(lock_path) and not any(
+                        node_pid(p) is not None and p.is_socket()
+                        for p in self._dir.glob(SOCKET_GLOB))):
+                    lock_path.unlink()  # the last node: leave the directory as found
+        except OSError:  # the directory is gone (a managed channel removed): nothing left
+            pass
         super().shutdown()
+
+
+def _own_lock_file(path: Path) -> bool:
+    """The join lock as emb-mesh makes it: an empty regular file (one with content is
+    someone's file of that name: never removed)."""
+    try:
+        st = path.lstat()
+    except OSError:
+        return False
+    return stat.S_ISREG(st.st_mode) and st.st_size == 0
 
 
 def _send_stamp(item: tuple[float, can.Message]) -> float:

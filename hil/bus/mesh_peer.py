@@ -3,13 +3,17 @@
 :class:`Peer` is one non-blocking unix-domain stream connection with its receive
 buffer, its bounded send queue (a frame past ``max_pending_frames`` queued frames is
 dropped: the caller counts it as an overrun) and the acceptance filters the other node
-announced. :func:`wait` is the readiness wait over many connections.
+announced, and who is on the other end: the other process's pid (``SO_PEERCRED``, the
+kernel's word) and the identifiers of the frames it sent (:meth:`MeshBus.id_senders`).
+:func:`wait` is the readiness wait over many connections.
 """
 
 from __future__ import annotations
 
+import itertools
 import select
 import socket
+import struct
 
 from hil.bus.mesh_wire import HEADER
 
@@ -17,11 +21,14 @@ from hil.bus.mesh_wire import HEADER
 class Peer:
     """One connection to another node: its receive buffer, send queue and filters."""
 
-    __slots__ = ("sock", "rx", "tx", "tx_frames", "filters")
+    __slots__ = ("filters", "pid", "rx", "sent_ids", "serial", "sock", "tx", "tx_frames")
 
     def __init__(self, sock: socket.socket) -> None:
         sock.setblocking(False)
         self.sock = sock
+        self.pid = peer_pid(sock)  # the other node's process (0: not known)
+        self.serial = next(_serials)  # one connection per pair of nodes: one node
+        self.sent_ids: set[int] = set()  # arbitration ids of the frames it sent us
         self.rx = bytearray()
         self.tx = bytearray()  # bytes the kernel did not take yet
         self.tx_frames = 0  # frames (approximately) in ``tx``
@@ -57,6 +64,19 @@ class Peer:
         del self.tx[:sent]
         # frames still (partly) queued: at most one per header's worth of bytes
         self.tx_frames = min(self.tx_frames, -(-len(self.tx) // HEADER.size))
+
+
+_serials = itertools.count(1)
+_UCRED = struct.Struct("3i")  # pid, uid, gid
+
+
+def peer_pid(sock: socket.socket) -> int:
+    """The pid of the process on the other end of a unix socket (0 when not known)."""
+    try:
+        return _UCRED.unpack(sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED,
+                                             _UCRED.size))[0]
+    except (OSError, AttributeError):
+        return 0
 
 
 def wait(readers: list[socket.socket], writers: list[socket.socket],

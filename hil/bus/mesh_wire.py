@@ -12,9 +12,12 @@ A frame's body is its data bytes; a hello's body is the sender's acceptance filt
 as JSON, ``{"filters": [{"can_id": .., "can_mask": .., "extended": ..}, ..] | null}``
 (python-can's ``can_filters``; null: the sender receives every frame).
 
-The channel is a directory: each node binds ``<pid>-<n>.sock`` there, publishes its
-filters before it joins in the sidecar ``<pid>-<n>.filters`` (same JSON as a hello),
-and joins under an ``flock`` on ``.lock``.
+The channel is a directory: each node binds ``emb-mesh-<pid>-<n>.sock`` there,
+publishes its filters before it joins in the sidecar ``emb-mesh-<pid>-<n>.filters``
+(same JSON as a hello), and joins under an ``flock`` on ``.emb-mesh.lock`` (removed by
+the last node that leaves). Nothing else in the directory is ever touched: a file is
+swept as a dead node's only when its name follows this pattern, it is a socket (its
+sidecar: a regular file) and the process named in it is gone (:func:`stale_node`).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import re
+import stat
 import struct
 from pathlib import Path
 from typing import Any
@@ -32,14 +37,63 @@ HEADER = struct.Struct("<dIBBBB")
 KIND_FRAME, KIND_HELLO = 0, 1
 EXTENDED, REMOTE, ERROR, FD, BRS, ESI = 1, 2, 4, 8, 16, 32
 SOCKET_PATH_MAX = 107  # sun_path is 108 bytes with its NUL
-LOCK_NAME = ".lock"
-SOCKET_GLOB = "*.sock"
+NODE_PREFIX = "emb-mesh-"
+LOCK_NAME = ".emb-mesh.lock"
+SOCKET_GLOB = NODE_PREFIX + "*.sock"
+_NODE_NAME = re.compile(r"emb-mesh-([0-9]+)-([0-9]+)\.sock")
 _names = itertools.count()
 
 
 def node_socket_path(channel_dir: Path) -> Path:
     """A fresh socket path in ``channel_dir`` for a bus of this process."""
-    return channel_dir / f"{os.getpid()}-{next(_names)}.sock"
+    return channel_dir / f"{NODE_PREFIX}{os.getpid()}-{next(_names)}.sock"
+
+
+def node_pid(path: Path) -> int | None:
+    """The pid named in a node socket's file name, None when the name is not a node's."""
+    found = _NODE_NAME.fullmatch(path.name)
+    return int(found.group(1)) if found else None
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # someone else's process: alive
+    return True
+
+
+def stale_node(path: Path) -> bool:
+    """True only when ``path`` is provably a dead node's socket: a node's name, a socket
+    (not a regular file or a link) and its process gone."""
+    pid = node_pid(path)
+    if pid is None or pid == os.getpid():
+        return False
+    try:
+        if not stat.S_ISSOCK(path.lstat().st_mode):
+            return False
+    except OSError:
+        return False
+    return not _pid_alive(pid)
+
+
+def remove_stale_node(path: Path) -> None:
+    """Remove a dead node's socket and its sidecar (a regular file), when
+    :func:`stale_node` proves them its own; anything else stays."""
+    if not stale_node(path):
+        return
+    side = filters_path(path)
+    try:
+        if stat.S_ISREG(side.lstat().st_mode):
+            side.unlink()
+    except OSError:
+        pass
+    try:
+        path.unlink()
+    except OSError:
+        pass
 
 
 def filters_path(socket_path: Path) -> Path:

@@ -15,7 +15,9 @@ Interface names (``--bus``):
 
 ``emb-mesh`` (default) :mod:`hil.bus.mesh`, unix-domain sockets between the processes,
             no server. Without ``--channel`` the command makes a private directory
-            and removes it at the end; with ``--channel DIR`` it joins the nodes on DIR.
+            and removes it at the end; with ``--channel DIR`` it joins the nodes on DIR
+            (one ``emb-hil run`` per DIR: :func:`hil.bus.managed.claim_run_channel`;
+            loggers and single nodes may join it too).
 ``remote``  python-can-remote. Without ``--channel`` the command starts and stops its
             own server on python-can's ``virtual`` interface bound to 127.0.0.1 on a
             free port; with ``--channel ws://127.0.0.1:PORT/`` it joins that server.

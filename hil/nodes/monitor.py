@@ -9,7 +9,13 @@ summary needs with cantools (raw integers) and keeps, in bus order:
 * the ECU_VoltageCmd payloads (the sequence compared for determinism/equivalence);
 * per cycle k (k-th ECU_VoltageCmd): voltage raw, drive enable, the last clamp force
   and request seen before it;
-* the ECU state history from ECU_Status (transitions, with the cycle).
+* the ECU state history from ECU_Status (transitions, with the cycle);
+* bus conflicts (:meth:`BusMonitor.check_senders`): a contract identifier sent by two
+  nodes. A bus that knows who sent each frame (``emb-mesh``: one connection per node,
+  :meth:`hil.bus.mesh.MeshBus.id_senders`) makes this exact. The frames alone cannot:
+  E2E counter repeats and jumps are also what a fault injector (counter, stuck, babble)
+  or a lossy bus produces, so they are counted (``repeated``, ``lost``) but never
+  called a conflict.
 """
 
 from __future__ import annotations
@@ -112,6 +118,8 @@ class BusMonitor:
         self._request_raw = 0
         self._clamp_frames = 0
         self._status_names = self._choices(ID_STATUS, "Status_EcuState")
+        # contract identifiers sent by more than one node: {"id", "name", "sender_pids"}
+        self.bus_conflicts: list[dict] = []
 
     def _choices(self, frame_id: int, signal: str) -> dict[int, str]:
         sig = self.db.get_message_by_frame_id(frame_id).get_signal_by_name(signal)
@@ -175,6 +183,25 @@ class BusMonitor:
         traj.force_raw.append(self._force_raw)
         traj.request_raw.append(self._request_raw)
         traj.voltage_stamp_s.append(float(timestamp or 0.0))
+
+    def check_senders(self, id_senders: dict[int, list[int]]) -> list[dict]:
+        """Record and return the contract identifiers that more than one node sent:
+        ``id_senders`` maps an identifier to the pids of its senders, one entry per node
+        (:meth:`hil.bus.mesh.MeshBus.id_senders`)."""
+        self.bus_conflicts = [
+            {"id": f"0x{fid:03X}", "name": self.counts[fid].name, "sender_pids": list(pids)}
+            for fid, pids in sorted(id_senders.items())
+            if fid in self.counts and len(pids) > 1
+        ]
+        return self.bus_conflicts
+
+    def conflict_text(self) -> str | None:
+        """The recorded bus conflicts in one line, None when there are none."""
+        if not self.bus_conflicts:
+            return None
+        parts = [f"{c['name']} ({c['id']}) sent by {len(c['sender_pids'])} nodes (pids "
+                 f"{', '.join(str(p) for p in c['sender_pids'])})" for c in self.bus_conflicts]
+        return "bus conflict: " + "; ".join(parts)
 
     def frame_summary(self) -> dict:
         out = {f"0x{fid:03X}": c.as_dict() for fid, c in sorted(self.counts.items())}

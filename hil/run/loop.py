@@ -20,7 +20,14 @@
    noticed, however far the recorder lags the bus: :func:`_record_reaction`), when
    lockstep stalls, or on SIGINT/SIGTERM;
 5. on every exit path the nodes and the server are stopped (nothing left behind)
-   and the log is closed; the summary is built from the monitor and node stats.
+   and the log is closed; the summary is built from the monitor and node stats;
+6. one run per bus: on an ``emb-mesh`` ``--channel`` the run first checks the
+   directory and claims it (:func:`hil.bus.managed.claim_run_channel`: InputError, exit
+   2, naming the live run that holds it, before any work); a contract identifier sent
+   by two nodes (a second loop, a stray tester) is a bus conflict: the run fails
+   (exit 1, ``RunResult.bus_conflicts`` and the error name it). The recorder's bus
+   says who sent what when it can (``emb-mesh``: exactly, per connection,
+   :meth:`hil.nodes.monitor.BusMonitor.check_senders`); other buses are not checked.
 
 ``--fault SPEC``: every node wraps its own bus in a fault injector (the node processes
 in :func:`hil.nodes.main.run_node`, the ``--bus virtual`` threads here); the listener
@@ -54,7 +61,7 @@ import can
 
 from hil.bus.selection import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
 from hil.process.leftovers import pid_alive, sweep
-from hil.bus.managed import ManagedBus, start_managed_bus
+from hil.bus.managed import ManagedBus, claim_run_channel, start_managed_bus
 from hil.logs.writer import CanLogs
 from hil.timing.clock import request_fifo_priority
 from hil.nodes.factory import NodeOptions, check_fault_mode, wrap_node_bus
@@ -106,6 +113,8 @@ class RunResult:
     # role -> CPUs (hil.timing.placement): the nodes' as planned, this process's as applied
     placement: dict[str, str] | None = None
     recorder_nap_s: float = 0.0  # > 0: this process napped instead of blocking (recorder_recv)
+    # contract identifiers sent by two nodes (BusMonitor.check_senders): the run failed
+    bus_conflicts: list[dict] | None = None
 
 
 START_MARGIN_S = 0.1  # realtime: t0 of the schedules after the start signal
@@ -137,6 +146,28 @@ def recorder_recv(bus, nap_s: float,  # noqa: ANN001 - can.BusABC
     if msg is None and nap_s:
         sleep(nap_s)
     return msg
+
+
+def babbled_ids(options: NodeOptions) -> frozenset[int]:
+    """The identifiers a ``--fault babble`` plan makes the nodes send on purpose (every
+    node wraps its bus with the plan, so several nodes may send them: no conflict)."""
+    plan = options.fault_plan
+    if plan is None:
+        return frozenset()
+    return frozenset(int(f.param("id")) for f in plan.faults  # type: ignore[call-overload]
+                     if f.kind == "babble")
+
+
+def bus_conflict(mon_bus: can.BusABC, monitor: BusMonitor,
+                 injected: frozenset[int] = frozenset()) -> str | None:
+    """The bus conflict (one line) the recorder's bus shows so far, None when none or
+    when the bus cannot tell who sent a frame (only ``emb-mesh`` can: ``id_senders``).
+    ``injected``: identifiers sent by several nodes on purpose (:func:`babbled_ids`)."""
+    senders = getattr(mon_bus, "id_senders", None)
+    if senders is None:
+        return None
+    monitor.check_senders({i: pids for i, pids in senders().items() if i not in injected})
+    return monitor.conflict_text()
 
 
 def _progress(cfg: RunConfig, done: int, total: int, t0: float) -> None:
@@ -299,8 +330,11 @@ def run_hil(cfg: RunConfig) -> RunResult:
     loop_wall_s = 0.0
     phases: dict[str, float] = {}
     spec = cfg.bus
+    # before any work: InputError for an unusable channel or one a live run drives
+    claim = claim_run_channel(spec) or contextlib.nullcontext()
+    injected = babbled_ids(cfg.options)
     sweep(RUN_PREFIX, _run_alive)  # work directories of runs killed with kill -9
-    with contextlib.ExitStack() as stack:
+    with claim, contextlib.ExitStack() as stack:
         workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=RUN_PREFIX)))
         (workdir / RUN_PID_FILE).write_text(str(os.getpid()))
         supervisor = stack.enter_context(Supervisor(workdir))
@@ -343,7 +377,7 @@ def run_hil(cfg: RunConfig) -> RunResult:
                 if server is not None and not server.alive():
                     code_s = server.child.poll() if server.child else None
                     return f"bus server died (exit code {code_s})"
-                return None
+                return bus_conflict(mon_bus, monitor, injected)
 
             t_go = time.perf_counter()
             phases["start_s"] = t_go - t_start
@@ -358,6 +392,9 @@ def run_hil(cfg: RunConfig) -> RunResult:
             nap_s = recorder_nap(plan)
             _listen(cfg, mon_bus, monitor, log, nodes, alive_check, nap_s)
             loop_wall_s = monitor.last_voltage_wall_s - t0
+            conflict = bus_conflict(mon_bus, monitor, injected)
+            if conflict:
+                raise RunFailed(conflict)
         except RuntimeError as err:  # RunFailed, NodeFailed, a server that did not start
             error, code = str(err), 1
         except Interrupted as err:
@@ -366,6 +403,12 @@ def run_hil(cfg: RunConfig) -> RunResult:
             t_stop = time.perf_counter()
             if nodes is not None:
                 node_stats = nodes.stop()
+            # a run that failed otherwise (a stall, a node's fault) after a second sender
+            # joined: the conflict is the cause to name
+            conflict = bus_conflict(mon_bus, monitor, injected) if mon_bus is not None else None
+            if conflict and (error is None or not error.startswith("bus conflict:")):
+                error = conflict if error is None else f"{conflict}; then: {error}"
+                code = code or 1
             close_bus(mon_bus)
             phases["stop_s"] = time.perf_counter() - t_stop
             # then, on every path and in this order: the owned bus (server child or mesh
@@ -382,4 +425,5 @@ def run_hil(cfg: RunConfig) -> RunResult:
         phases_s=phases,
         placement=placement,
         recorder_nap_s=nap_s,
+        bus_conflicts=list(monitor.bus_conflicts),
     )

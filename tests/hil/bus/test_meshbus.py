@@ -282,11 +282,12 @@ def test_send_from_one_thread_while_a_notifier_receives_keeps_every_frame_whole(
 
 def test_leftovers_of_killed_runs_are_swept_live_and_young_meshes_kept(tmp_path):
     from hil.process.leftovers import STALE_AFTER_S
-    from hil.bus.managed import MESH_PREFIX, sweep_stale_meshes
+    from hil.bus.managed import MESH_MARKER, MESH_PREFIX, sweep_stale_meshes
 
     dead, live, young = (tmp_path / f"{MESH_PREFIX}{n}" for n in ("dead", "live", "young"))
     for d in (dead, live, young):
         d.mkdir()
+        (d / MESH_MARKER).write_text("1\n")  # made by MeshChannel
     victim = _child("time.sleep(60)", dead)  # a node of a run killed with -9
     _ready(victim)
     os.kill(victim.pid, signal.SIGKILL)
