@@ -54,24 +54,21 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import fcntl
 import os
-import stat
 import select
 import socket
+import stat
 import threading
 import time
 from collections import deque
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import can
-
+from hil.bus.mesh_channel import channel_lock, check_channel, own_lock_file
 from hil.bus.mesh_clock import wall_minus_monotonic_s as _wall_minus_monotonic_s
 from hil.bus.mesh_peer import Peer, wait
 from hil.bus.mesh_wire import (
-    LOCK_NAME,
     SOCKET_GLOB,
     SOCKET_PATH_MAX,
     decode_frame,
@@ -87,67 +84,10 @@ from hil.bus.mesh_wire import (
     take_records,
 )
 
+__all__ = ["INTERFACE", "MeshBus", "check_channel"]
+
 INTERFACE = "emb-mesh"
 _READ_CHUNK = 1 << 16  # bytes per recv from one peer
-
-
-def check_channel(channel: Any) -> Path:
-    """The channel directory ``channel``, checked before anything is created in it:
-    ValueError (one line) for the filesystem root, a path that is not a directory, a
-    directory of another user or one its owner cannot write and search. A directory
-    that does not exist yet is checked at its nearest existing ancestor."""
-    if not channel:
-        raise ValueError("emb-mesh needs a channel: a directory shared by the nodes")
-    path = Path(str(channel))
-    if len(os.fsencode(path / f"emb-mesh-{os.getpid()}-0.sock")) > SOCKET_PATH_MAX:
-        raise ValueError(f"emb-mesh channel {path}: path too long for a unix socket")
-    resolved = path.resolve()
-    if resolved == Path(resolved.anchor):
-        raise ValueError(f"emb-mesh channel {path}: the filesystem root is no channel "
-                         "directory (give a directory of its own)")
-    probe = resolved
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    try:
-        st = probe.stat()
-    except OSError as err:
-        raise ValueError(f"emb-mesh channel {path}: {err.strerror}") from err
-    if not stat.S_ISDIR(st.st_mode):
-        raise ValueError(f"emb-mesh channel {path}: {probe} is not a directory")
-    if probe == resolved and st.st_uid != os.getuid():
-        raise ValueError(f"emb-mesh channel {path}: owned by another user (uid {st.st_uid})")
-    if (probe == resolved and st.st_mode & 0o300 != 0o300) or not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"emb-mesh channel {path}: {probe} is not writable")
-    return path
-
-
-@contextlib.contextmanager
-def channel_lock(directory: Path, create: bool = True) -> Iterator[Path | None]:
-    """Hold the channel's join lock (``flock`` on ``.emb-mesh.lock``). The file may be
-    removed by the last node leaving (under the lock): a lock taken on a file that is no
-    longer the one at the path is taken again on the new one. ``create=False`` (a node
-    leaving): no lock file means no other node; yields None and creates nothing (the
-    directory may be being removed)."""
-    path = directory / LOCK_NAME
-    while True:
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CLOEXEC | (os.O_CREAT if create else 0), 0o600)
-        except FileNotFoundError:
-            if create:
-                raise
-            yield None
-            return
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-            try:
-                same = os.stat(path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                yield path
-                return
-        finally:
-            os.close(fd)
 
 
 class MeshBus(can.BusABC):
@@ -432,23 +372,13 @@ class MeshBus(can.BusABC):
                 for own in (self._path, filters_path(self._path)):
                     with contextlib.suppress(OSError):
                         own.unlink()
-                if (lock_path is not None and _own_lock_file(lock_path) and not any(
+                if (lock_path is not None and own_lock_file(lock_path) and not any(
                         node_pid(p) is not None and p.is_socket()
                         for p in self._dir.glob(SOCKET_GLOB))):
                     lock_path.unlink()  # the last node: leave the directory as found
         except OSError:  # the directory is gone (a managed channel removed): nothing left
             pass
         super().shutdown()
-
-
-def _own_lock_file(path: Path) -> bool:
-    """The join lock as emb-mesh makes it: an empty regular file (one with content is
-    someone's file of that name: never removed)."""
-    try:
-        st = path.lstat()
-    except OSError:
-        return False
-    return stat.S_ISREG(st.st_mode) and st.st_size == 0
 
 
 def _send_stamp(item: tuple[float, can.Message]) -> float:

@@ -93,7 +93,7 @@ def test_blf_cut_anywhere_is_truncated_with_byte_offset(tmp_path: Path) -> None:
     raw = path.read_bytes()
     for cut in (150, len(raw) // 2, len(raw) - 3):
         path.write_bytes(raw[:cut])
-        with pytest.raises(InputError, match=rf"cut\.blf: byte \d+: truncated log"):
+        with pytest.raises(InputError, match=r"cut\.blf: byte \d+: truncated log"):
             read_log(path)
 
 

@@ -174,11 +174,15 @@ def _all_gone(procs: list[psutil.Process], timeout_s: float = 10.0) -> bool:
     return not alive
 
 
-def _start_long_run(tmp_path: Path, log: Path, *extra: str) -> subprocess.Popen:
+def _start_long_run(tmp_path: Path, log: Path, *extra: str,
+                    tmpdir: Path | None = None) -> subprocess.Popen:
+    """``tmpdir``: the run's TMPDIR (where it makes its bus directory), so a test can
+    see exactly what its own run left, whatever other runs do meanwhile."""
+    env = None if tmpdir is None else {**os.environ, "TMPDIR": str(tmpdir)}
     return subprocess.Popen(
         [sys.executable, "-m", "hil.cli", "run", "--scenario", SCENARIO, "--duration", "60",
          "--log", str(log), "--quiet", *extra],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     )
 
 
@@ -203,16 +207,13 @@ def test_a_node_that_dies_is_reported_and_nothing_is_left_behind(tmp_path):
     assert _all_gone(family)
 
 
-def _mesh_dirs() -> set[Path]:
-    return set(Path(tempfile.gettempdir()).glob("emb-hil-mesh-*"))
-
-
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 @pytest.mark.parametrize("bus, children", [("emb-mesh", 3), ("remote", 4)])  # + bus server
 def test_signal_stops_every_child_and_closes_the_log(tmp_path, signum, bus, children):
     log = tmp_path / "sig.asc"
-    mesh_before = _mesh_dirs()
-    run = _start_long_run(tmp_path, log, "--bus", bus)
+    # a TMPDIR of its own, short enough for unix socket paths (pytest's tmp_path is not)
+    own_tmp = Path(tempfile.mkdtemp(prefix="emb-sig-"))
+    run = _start_long_run(tmp_path, log, "--bus", bus, tmpdir=own_tmp)
     _wait_log_frames(log)
     family = _descendants(run.pid)
     assert len(family) == children
@@ -220,7 +221,8 @@ def test_signal_stops_every_child_and_closes_the_log(tmp_path, signum, bus, chil
     run.communicate(timeout=60)
     assert run.returncode == 128 + signum
     assert _all_gone(family)
-    assert _mesh_dirs() <= mesh_before  # the run's mesh directory is gone too
+    assert list(own_tmp.iterdir()) == []  # the run's bus directory is gone too
+    own_tmp.rmdir()  # empty: checked above
     text = log.read_text()
     assert text.rstrip().endswith("End TriggerBlock")  # closed, not just flushed
     assert len(list(can.LogReader(str(log)))) > 30
