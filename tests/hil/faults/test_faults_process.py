@@ -313,6 +313,15 @@ def test_kill_ecu_mid_brake_corner_watchdog_cuts_the_motor(tmp_path: Path, bus: 
     assert watchdog_at <= CornerComConfig().watchdog_cycles + CornerComConfig().motor_state_period_cycles
 
 
+#: how a killed python-can-remote server shows at its clients: the websocket's close
+#: (FIN) or, when the killed process still had unread data, the kernel's reset (RST)
+SERVER_GONE = ("Socket closed", "Connection reset by peer")
+
+
+def _says_server_gone(text: str) -> bool:
+    return any(words in text for words in SERVER_GONE)
+
+
 @pytest.mark.timeout(400)
 def test_kill_bus_server_every_node_exits_and_the_run_reports_it(tmp_path: Path) -> None:
     # the mesh has none; what is checked here does not depend on the ECU's state
@@ -322,11 +331,11 @@ def test_kill_bus_server_every_node_exits_and_the_run_reports_it(tmp_path: Path)
     # the run says what happened: its own recorder or a node (exit code 3 = bus lost)
     # notices first, whichever reads the closed socket first
     noticed = ("bus lost" in result.stderr) or ("exit code 3" in result.stderr)
-    assert noticed and "Socket closed" in result.stderr, result.stderr
+    assert noticed and _says_server_gone(result.stderr), result.stderr
     _assert_nothing_left(family)
     assert len(_frames(log)) >= MID_BRAKE_FORCE_FRAMES  # log closed and readable
     summary = json.loads((run_dir / "run.json").read_text())
-    assert "Socket closed" in summary["error"]
+    assert _says_server_gone(summary["error"]), summary["error"]
     for role in ("plant", "ecu", "vcu"):  # each node ran its cleanup (stats written on exit)
         assert summary["nodes"][role]["sent"], role
 
