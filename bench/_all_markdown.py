@@ -68,26 +68,32 @@ def _cell(text: str) -> str:
 
 
 def date_line(results: dict, lead: str = "Measured") -> str:
+    """When, how and on what the figures were measured (docs/benchmarks.md's one date)."""
+    return f"{lead} {results['measured_at']} {_provenance(results)}"
+
+
+def _provenance(results: dict, load: bool = True) -> str:
+    """By which command, on which machine (and its load average) the figures were made."""
     m = results["machine"]
-    load = m.get("loadavg_1min")
-    load_text = f", load average {load[0]:.2f} before / {load[1]:.2f} after" if load else ""
+    loadavg = m.get("loadavg_1min")
+    load_text = (f", load average {loadavg[0]:.2f} before / {loadavg[1]:.2f} after"
+                 if loadavg and load else "")
     cpus = m.get("cpus")
     usable = m.get("usable_cpus")
     cpu_text = f"{cpus} CPUs" + (f" ({usable} usable)" if usable not in (None, cpus) else "")
     model = f" {m['cpu_model']}," if m.get("cpu_model") else ","
     kind = " --quick` (short runs, not fit to quote)" if results.get("quick") else "`"
-    return (f"{lead} {results['measured_at']} by `emb-hil bench all{kind} on "
-            f"{cpu_text},{model} {m.get('system', '?')}, Python {m.get('python', '?')}"
-            f"{load_text}.")
+    return (f"by `emb-hil bench all{kind} on {cpu_text},{model} {m.get('system', '?')}, "
+            f"Python {m.get('python', '?')}{load_text}.")
 
 
 def readme_table(results: dict) -> str:
-    """The compact table between the README's markers (one date line above it)."""
-    lines = [date_line(results, "Figures of")
-             + " Method and details: [docs/benchmarks.md](docs/benchmarks.md).", ""]
-    if results.get("note"):
-        lines[0] += f" {results['note']}"
-    lines += ["| figure | value | baseline | ratio (goal) |", "|---|---|---|---|"]
+    """The compact table between the README's markers. The README carries no date: the
+    line above the table names the command and the machine, and docs/benchmarks.md
+    (the same run) has when and under which conditions."""
+    lines = ["Figures " + _provenance(results, load=False)
+             + " When, the machine's load and the method: [docs/benchmarks.md](docs/benchmarks.md).",
+             "", "| figure | value | baseline | ratio (goal) |", "|---|---|---|---|"]
     for f in figures(results):
         goal = f" (goal {f.goal}: {_met(f)})" if f.goal != "-" else ""
         lines.append(f"| {_cell(f.figure)} | {_cell(f.value)} | {_cell(f.baseline)} | "

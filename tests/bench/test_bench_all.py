@@ -83,7 +83,8 @@ def test_readme_table_is_replaced_between_the_markers_and_the_rest_kept(quick):
     assert tail == README[README.index(END):]
     assert "the old table" not in table
     assert stat.S_IMODE((d / "README.md").stat().st_mode) == 0o640
-    assert len(DATE.findall(table)) == 1 and NOTE in table
+    # no date and no measuring note in the README; the run is named, quick runs say so
+    assert not DATE.search(table) and NOTE not in table and "--quick" in table
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line]
     assert rows[0] == "| figure | value | baseline | ratio (goal) |"
     assert len(rows) - 1 == len(figures(results))
@@ -202,7 +203,8 @@ def test_the_repository_readme_is_a_users_document_with_the_generated_table():
     text = (REPO / "README.md").read_text()
     assert len(text.splitlines()) <= 250
     _head, table, _tail = split_at_markers(text, "README.md")
-    assert len(DATE.findall(text)) == 1 and DATE.search(table)  # the table's date only
+    assert not DATE.search(text)  # no date in the README: docs/benchmarks.md has it
+    assert "`emb-hil bench all" in table and "docs/benchmarks.md" in table
     block = re.search(r"## Quick start\s*```bash\n(.*?)```", text, re.DOTALL).group(1)
     assert len([line for line in block.splitlines() if line.strip()]) == 2
     page = (REPO / "docs" / "benchmarks.md").read_text()
