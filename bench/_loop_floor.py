@@ -22,7 +22,7 @@ from hil.nodes.factory import NodeOptions
 from hil.nodes.monitor import ID_VOLTAGE, BusMonitor
 from hil.process.supervisor import Supervisor
 from hil.run.hosts import ProcessNodes
-from hil.run.loop import recorder_recv
+from hil.run.recorder import recorder_recv
 from hil.timing.placement import MONITOR, Plan, lockstep_spin, pinned, recorder_nap
 
 LIMIT_S = 120.0  # wall time a floor loop may take at most

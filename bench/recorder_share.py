@@ -39,7 +39,7 @@ import can
 import hil.bus.mesh  # noqa: F401 - registers the emb-mesh interface
 from hil.nodes.monitor import ID_VOLTAGE
 from hil.timing.placement import MONITOR, RECORDER_NAP_S, Plan, cpus_argv, lockstep_spin, plan_for
-from hil.run.loop import recorder_recv
+from hil.run.recorder import recorder_recv
 
 ROUND_LIMIT_S = 60.0
 

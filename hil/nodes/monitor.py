@@ -39,8 +39,6 @@ from firmware_model.com_contract import (
 )
 from firmware_model.e2e import p02_crc
 
-DEFAULT_DBC = DEFAULT_DBC_PATH
-
 #: the contract's identifiers, read from the DBC (firmware_model.com_contract)
 ID_VOLTAGE = frame_id(ECU_VOLTAGE_CMD)
 ID_FORCE = frame_id(CORNER_CLAMP_FORCE)
@@ -99,7 +97,7 @@ class Trajectory:
 class BusMonitor:
     """Checks, counts and decodes frames; see the module docstring."""
 
-    def __init__(self, period_s: float = 1e-3, dbc_path: Path = DEFAULT_DBC) -> None:
+    def __init__(self, period_s: float = 1e-3, dbc_path: Path = DEFAULT_DBC_PATH) -> None:
         self.period_s = period_s
         self.db = cantools.database.load_file(str(dbc_path), strict=True)
         self.counts: dict[int, FrameCounts] = {}

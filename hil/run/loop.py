@@ -16,8 +16,8 @@
 4. the run ends when the ECU has sent the scenario's last voltage frame
    (``cycles`` frames; realtime also ends at a wall deadline), fails when a node
    dies (its exit code is reported; the others' reaction, such as the corner's driver
-   watchdog, is recorded up to frames stamped AFTER_FAILURE_S after the death was
-   noticed, however far the recorder lags the bus: :func:`_record_reaction`), when
+   watchdog, is recorded up to frames stamped ``AFTER_FAILURE_S`` after the death was
+   noticed, however far the recorder lags the bus: :mod:`hil.run.recorder`), when
    lockstep stalls, or on SIGINT/SIGTERM;
 5. on every exit path the nodes and the server are stopped (nothing left behind)
    and the log is closed; the summary is built from the monitor and node stats;
@@ -76,9 +76,7 @@ from hil.timing.placement import (
     recorder_nap,
 )
 from hil.process.supervisor import Interrupted, Supervisor, raise_on_signals
-from hil.run.recorder import (  # noqa: F401 - recorder_recv and the constants: importers of this module
-    AFTER_FAILURE_MAX_S,
-    AFTER_FAILURE_S,
+from hil.run.recorder import (
     DRAIN_MAX_S,
     QUIET_S,
     RunFailed,

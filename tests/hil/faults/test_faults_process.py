@@ -53,7 +53,7 @@ from firmware_model.corner_com import CornerComConfig
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.scaling import CLAMP_FORCE
 from hil.logs.reader import read_log
-from hil.run.loop import AFTER_FAILURE_MAX_S, AFTER_FAILURE_S, _record_reaction
+from hil.run.recorder import AFTER_FAILURE_MAX_S, AFTER_FAILURE_S, _record_reaction
 from hil.scenarios import get_scenario
 
 EMB_HIL = [sys.executable, "-m", "hil.cli"]

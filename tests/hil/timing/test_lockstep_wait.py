@@ -1,6 +1,6 @@
 """How the processes of a lockstep run wait: a node busy-polls, then blocks
 (hil.nodes.base.poll_then_block, NodeRunner, the node's --lockstep-spin flag); the
-recorder naps (hil.run.loop.recorder_recv)."""
+recorder naps (hil.run.recorder.recorder_recv)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from can.interfaces.virtual import VirtualBus
 
 from hil.nodes.base import NodeRunner, poll_then_block
 from bench.nodes.echo import EchoNode, measure_round_trips
-from hil.run.loop import recorder_recv
+from hil.run.recorder import recorder_recv
 
 REPO = Path(__file__).resolve().parents[3]
 
