@@ -111,13 +111,18 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 
 def _prepare_summary(cfg: RunConfig) -> None:
-    """What the summary needs and the nodes do not: its modules, and the plant's compiled
-    code loaded (numba's cache; a fixed cost of a few tenths of a second per process)
-    for the one-process closed loop it compares the run with. Run in a thread while the
+    """What the summary needs and the nodes do not: its modules, and, unless the reference
+    is cached (hil.run.reference_cache), the plant's compiled code loaded (numba's cache;
+    a fixed cost of a few tenths of a second per process) for the one-process closed
+    loop it compares the run with. Run in a thread while the
     node processes start (they leave a CPU idle part of that time); a failure here
     shows again, and is reported, when the summary is built."""
     try:
         import hil.run.summary  # noqa: F401
+        from hil.run.reference_cache import cache_dir, reference_key
+
+        if (cache_dir() / f"{reference_key(cfg.options)}.json").is_file():
+            return  # the summary reads its reference from the cache: no compiled code needed
         from plant.corner import BrakeCorner
         from plant.physics import load_checked_params as load_params
 

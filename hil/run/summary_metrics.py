@@ -4,7 +4,8 @@
 the bus trajectory (the scenario's command at k T, the clamp force carried by
 CORNER_ClampForce in N, the voltage of ECU_VoltageCmd in V; one sample per ECU cycle),
 the same on the one-process closed loop of the same scenario run here with the full
-ECU task (:func:`reference_closed_loop`), their difference, and whether the
+ECU task (:func:`reference_closed_loop`, computed once per set of inputs and then read
+from :mod:`hil.run.reference_cache`), their difference, and whether the
 ECU_VoltageCmd payload sequences are identical (lockstep: they are).
 
 Realtime tolerance (:data:`REALTIME_TOLERANCE`): the agreement with the closed loop
@@ -29,12 +30,9 @@ import numpy as np
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
 from hil.nodes.factory import NodeOptions
 from hil.nodes.monitor import BusMonitor
+from hil.run.reference_cache import Reference, cached_reference
 from hil.scenarios import get_scenario
-from hil.sim.closed_loop import run_closed_loop
-from hil.sim.loop_adapter import FullEcuCycle
 from hil.sim.metrics import tracking_metrics
-from plant.corner import BrakeCorner
-from plant.physics import load_checked_params as load_params
 
 
 def _bus_metrics(voltage_raw: list[int], force_raw: list[int], options: NodeOptions) -> dict:
@@ -50,10 +48,16 @@ def _bus_metrics(voltage_raw: list[int], force_raw: list[int], options: NodeOpti
     return tracking_metrics(t_s, command_n, force_n, voltage_v, scenario.settle_from_s)
 
 
-def reference_closed_loop(options: NodeOptions) -> tuple[list[int], list[int], list[bytes]]:
+def reference_closed_loop(options: NodeOptions) -> Reference:
     """The one-process closed loop (hil.sim.closed_loop) of the same scenario and duration
     with the full ECU task (:class:`hil.sim.loop_adapter.FullEcuCycle`): voltage
-    raw, measured force raw (cycles 0..n-1), ECU_VoltageCmd payloads."""
+    raw, measured force raw (cycles 0..n-1), ECU_VoltageCmd payloads. Computed here;
+    the summary reads it through the cache (:mod:`hil.run.reference_cache`)."""
+    from hil.sim.closed_loop import run_closed_loop
+    from hil.sim.loop_adapter import FullEcuCycle
+    from plant.corner import BrakeCorner
+    from plant.physics import load_checked_params as load_params
+
     scenario = dataclasses.replace(get_scenario(options.scenario), duration_s=options.duration_s)
     adapter = FullEcuCycle(tables_path=options.tables_path)
     corner = BrakeCorner(load_params(options.params_path))
@@ -100,7 +104,7 @@ def run_metrics(monitor: BusMonitor, options: NodeOptions, reference: bool) -> d
         return {"bus": None}
     out: dict[str, Any] = {"bus": _bus_metrics(traj.voltage_raw, traj.force_raw, options)}
     if reference and monitor.voltage_count == options.cycles:
-        ref_v, ref_f, ref_frames = reference_closed_loop(options)
+        ref_v, ref_f, ref_frames = cached_reference(options, reference_closed_loop)
         ref = _bus_metrics(ref_v, ref_f, options)
         out["closed_loop"] = ref
         out["delta_bus_minus_closed_loop"] = {
