@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from bench.nodes.echo import measure_round_trips
-from hil.bus.selection import BUS_GONE_ERRORS, BusSpec, close_bus, open_bus
+from hil.bus.selection import BusSpec, bus_gone_errors, close_bus, open_bus
 from hil.nodes.factory import NodeOptions
 from hil.process.supervisor import Supervisor
 from hil.run.hosts import ProcessNodes
@@ -42,7 +42,7 @@ def _drain(bus, stop: threading.Event) -> None:  # noqa: ANN001
     while not stop.is_set():
         try:
             bus.recv(0.05)
-        except BUS_GONE_ERRORS:
+        except bus_gone_errors():
             return
 
 

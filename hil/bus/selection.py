@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -48,13 +49,18 @@ import can
 
 from firmware_model.errors import InputError
 
-try:  # python-can-remote raises its own exception when the server closes the socket
-    from can_remote.websocket import WebsocketClosed as _WebsocketClosed
-except ImportError:  # pragma: no cover - python-can-remote is a dependency
-    _WebsocketClosed = OSError  # type: ignore[assignment,misc]
+#: what any bus raises when its transport is gone (server died, adapter unplugged);
+#: :func:`bus_gone_errors` adds python-can-remote's own exception where that is loaded
+BUS_GONE_ERRORS: tuple[type[BaseException], ...] = (OSError, can.CanError)
 
-#: what a bus raises when its transport is gone (server died, adapter unplugged)
-BUS_GONE_ERRORS: tuple[type[BaseException], ...] = (OSError, can.CanError, _WebsocketClosed)
+
+def bus_gone_errors() -> tuple[type[BaseException], ...]:
+    """:data:`BUS_GONE_ERRORS`, plus python-can-remote's ``WebsocketClosed`` (raised when
+    the server closes the socket) once a remote bus has loaded that package. Only a
+    ``remote`` bus imports it (about 65 ms of start-up), so write ``except
+    bus_gone_errors():`` (evaluated when an exception arrives, not at import)."""
+    websocket = sys.modules.get("can_remote.websocket")
+    return BUS_GONE_ERRORS if websocket is None else (*BUS_GONE_ERRORS, websocket.WebsocketClosed)
 
 DEFAULT_INTERFACE = "emb-mesh"
 #: names handled by the harness itself besides python-can's interface names
@@ -285,7 +291,7 @@ def close_bus(bus: can.BusABC | None, timeout_s: float = 0.3) -> None:
     def _shutdown() -> None:
         try:
             bus.shutdown()
-        except (*BUS_GONE_ERRORS, ValueError):
+        except (*bus_gone_errors(), ValueError):
             bus._is_shutdown = True  # the connection is gone; no retry from __del__
 
     worker = threading.Thread(target=_shutdown, name="bus-shutdown", daemon=True)

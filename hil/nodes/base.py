@@ -30,7 +30,7 @@ import can
 
 from firmware_model.com import RxResult
 from firmware_model.frames import CanFrame
-from hil.bus.selection import BUS_GONE_ERRORS
+from hil.bus.selection import bus_gone_errors
 from hil.timing.clock import RealtimeClock, RunQueueWait, without_gc_pauses
 from hil.timing.diagnosis import CycleDiagnosis
 
@@ -138,14 +138,14 @@ class NodeRunner:
         for frame in frames:
             try:
                 self.bus.send(to_message(frame))
-            except BUS_GONE_ERRORS as err:
+            except bus_gone_errors() as err:
                 raise BusLost(f"{self.node.name}: send failed: {err!r}") from err
             self.sent[frame.arbitration_id] += 1
 
     def _recv(self, timeout_s: float) -> CanFrame | None:
         try:
             msg = self.bus.recv(timeout=max(0.0, timeout_s))
-        except BUS_GONE_ERRORS as err:
+        except bus_gone_errors() as err:
             raise BusLost(f"{self.node.name}: receive failed: {err!r}") from err
         if msg is None or msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             return None

@@ -17,7 +17,7 @@ delivery, so :func:`check_fault_mode` rejects loss-type faults there (see its do
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
@@ -255,5 +255,33 @@ def _lazy(ep: EntryPoint) -> Callable[[NodeOptions], object]:
     return make
 
 
+class _NodeFactories(Mapping[str, Callable[[NodeOptions], object]]):
+    """The built-in nodes, then the plugins': a built-in role is found without reading
+    the installed distributions' entry points (about 35 ms of every node's start-up);
+    any other lookup, iteration or ``len`` reads them once."""
+
+    def __init__(self) -> None:
+        self._all: dict[str, Callable[[NodeOptions], object]] | None = None
+
+    def _nodes(self) -> dict[str, Callable[[NodeOptions], object]]:
+        if self._all is None:
+            self._all = {**BUILTIN_NODES, **_plugin_nodes()}
+        return self._all
+
+    def __getitem__(self, role: str) -> Callable[[NodeOptions], object]:
+        if role in BUILTIN_NODES:
+            return BUILTIN_NODES[role]
+        return self._nodes()[role]
+
+    def __contains__(self, role: object) -> bool:
+        return role in BUILTIN_NODES or role in self._nodes()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._nodes())
+
+    def __len__(self) -> int:
+        return len(self._nodes())
+
+
 #: role name -> factory(options) -> node logic (built-in nodes, then plugins')
-NODE_FACTORIES: dict[str, Callable[[NodeOptions], object]] = {**BUILTIN_NODES, **_plugin_nodes()}
+NODE_FACTORIES: Mapping[str, Callable[[NodeOptions], object]] = _NodeFactories()

@@ -36,6 +36,7 @@ from hil.timing.clock import request_fifo_priority
 from hil.nodes.base import MODES, BusLost, NodeRunner
 from hil.timing.placement import parse_cpus, pin_self
 from hil.nodes.factory import (
+    BUILTIN_NODES,
     NODE_FACTORIES,
     NodeOptions,
     add_node_arguments,
@@ -51,7 +52,10 @@ MAX_LOCKSTEP_SPIN_S = 0.01
 
 def add_arguments(parser: argparse.ArgumentParser, *, with_role: bool = True) -> None:
     if with_role:
-        parser.add_argument("role", choices=sorted(NODE_FACTORIES), help="which node to run")
+        # choices is the lazy mapping itself: a built-in role is checked without reading
+        # the plugins' entry points (an unknown role lists them all)
+        parser.add_argument("role", choices=NODE_FACTORIES, metavar="ROLE",
+                            help=f"which node to run: {', '.join(BUILTIN_NODES)} or a plugin's node")
     parser.add_argument("--mode", choices=MODES, default="lockstep")
     add_node_arguments(parser)
     add_bus_arguments(parser)

@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import can
 
-from hil.bus.selection import BUS_GONE_ERRORS
+from hil.bus.selection import bus_gone_errors
 from hil.logs.writer import CanLogs
 from hil.nodes.factory import NodeOptions
 from hil.nodes.monitor import BusMonitor
@@ -44,7 +44,7 @@ def recorder_recv(bus, nap_s: float,  # noqa: ANN001 - can.BusABC
     0: blocks on the bus for up to 50 ms. A bus whose transport is gone: RunFailed."""
     try:
         msg = bus.recv(0.0 if nap_s else 0.05)
-    except BUS_GONE_ERRORS as err:
+    except bus_gone_errors() as err:
         raise RunFailed(f"bus lost: {err!r}") from err
     if msg is None and nap_s:
         sleep(nap_s)
@@ -81,7 +81,7 @@ def _record_until(mon_bus, log: CanLogs, monitor: BusMonitor, end_s: float,  # n
     while time.perf_counter() < min(end_s, quiet_until):
         try:
             msg = mon_bus.recv(0.01)
-        except BUS_GONE_ERRORS:
+        except bus_gone_errors():
             return
         if msg is not None:
             log.write(msg)
@@ -118,7 +118,7 @@ def _record_reaction(mon_bus, log: CanLogs, monitor: BusMonitor,  # noqa: ANN001
             return
         try:
             msg = mon_bus.recv(0.01)
-        except BUS_GONE_ERRORS:
+        except bus_gone_errors():
             return
         if msg is None:
             continue

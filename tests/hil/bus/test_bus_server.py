@@ -7,7 +7,7 @@ import psutil
 import pytest
 
 from firmware_model.errors import InputError
-from hil.bus.selection import BUS_GONE_ERRORS, close_bus, id_filters, open_bus
+from hil.bus.selection import bus_gone_errors, close_bus, id_filters, open_bus
 from hil.bus.server import RemoteBusServer, port_accepts
 from hil.process.supervisor import Supervisor
 
@@ -39,7 +39,7 @@ def test_server_is_gone_after_stop_and_clients_see_it(tmp_path):
         server.stop()
         assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
         assert not port_accepts("127.0.0.1", port)
-        with pytest.raises(BUS_GONE_ERRORS):
+        with pytest.raises(bus_gone_errors()):
             for _ in range(50):
                 bus.send(can.Message(arbitration_id=1, data=b"", is_extended_id=False))
                 bus.recv(0.02)
