@@ -16,6 +16,10 @@ import os
 from pathlib import Path
 
 _SOURCES = ("model.py", "integrator.py", "params.py")
+#: what a command or node says before the plant's first compiled call when numba has no
+#: cache of it yet (plant.integrator.compiled_code_cached)
+COMPILE_NOTICE = ("compiling the brake model (numba), once after an install or a change of the "
+                  "plant's code; later runs load it from the cache")
 _STAMP = "emb_plant_sources.sha1"
 
 

@@ -72,6 +72,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from dataclasses import dataclass
 
@@ -139,6 +140,20 @@ def advance_record(x: np.ndarray, voltage_v: float, n_steps: int, dt: float,
         _rk4_step(x, voltage_v, dt, p, k1, k2, k3, k4, tmp)
         for j in range(N_STATES):
             out[row0 + k, j] = x[j]
+
+
+def compiled_code_cached(recording: bool = False) -> bool:
+    """True when numba's on-disk cache holds the compiled loop (:func:`advance`, or
+    :func:`advance_record` with ``recording``), so a first call loads it (a few tenths
+    of a second) instead of compiling it (several seconds: the first run after an
+    install, or after plant/model.py, integrator.py or params.py changed, which
+    :mod:`plant._numba_cache` detects). Reads the cache's index file only."""
+    function = advance_record if recording else advance
+    try:
+        index_path = function._cache._cache_file._index_path  # noqa: SLF001 - numba's cache
+    except AttributeError:
+        return False
+    return os.path.isfile(index_path)
 
 
 def split_duration(duration_s: float, dt_s: float) -> tuple[int, float]:

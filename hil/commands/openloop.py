@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 NAME = "openloop"
@@ -51,6 +52,11 @@ def run(args: argparse.Namespace) -> int:
     if args.dt_s is not None:
         check_number("--dt", args.dt_s, 0.0, MAX_DT_S, lo_open=True, hi_open=True, unit="s")
     params = load_params(args.params)
+    from plant._numba_cache import COMPILE_NOTICE
+    from plant.integrator import compiled_code_cached
+
+    if not compiled_code_cached(recording=True):
+        print(COMPILE_NOTICE, file=sys.stderr, flush=True)
     result = run_profile(params, PROFILES[args.profile], args.dt_s)
     summary = result.summary()
     summary["params_file"] = str(Path(args.params).resolve() if args.params

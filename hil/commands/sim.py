@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 NAME = "sim"
 HELP = "run a scenario in the one-process closed loop (fuzzy controller + plant), report metrics"
@@ -50,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     from hil.sim.closed_loop import (make_controller, run_closed_loop, vcu_every_cycles,
                                      write_trajectory_json)
     from hil.sim.metrics import tracking_metrics
+    from plant._numba_cache import COMPILE_NOTICE
     from plant.corner import BrakeCorner
+    from plant.integrator import compiled_code_cached
     from plant.physics import load_checked_params as load_params
 
     PathCheck().input("--params", args.params).output("--json", args.json) \
@@ -58,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
     vcu_every_cycles(args.rate_hz)  # InputError before the run
     scenario = get_scenario(args.scenario)
     corner = BrakeCorner(load_params(args.params))
+    if not compiled_code_cached():
+        print(COMPILE_NOTICE, file=sys.stderr, flush=True)
     controller = make_controller(args.controller, args.params)
     with Progress(f"sim {scenario.name}", unit="cycles") as progress:
         result = run_closed_loop(scenario, controller, corner, rate_hz=args.rate_hz,

@@ -13,15 +13,23 @@
 
 from __future__ import annotations
 
+import sys
 from collections import Counter
+from typing import TYPE_CHECKING
 
 from firmware_model.com_contract import ECU_VOLTAGE_CMD
+from firmware_model.corner_com import CornerCom
 from firmware_model.frames import CanFrame
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_VOLTAGE
-from plant.corner import BrakeCorner
-from firmware_model.corner_com import CornerCom
-from plant.physics import load_checked_params as load_params
+from plant._numba_cache import COMPILE_NOTICE
+
+if TYPE_CHECKING:  # the compiled plant is imported by create() (the summary reads rx_ids only)
+    from plant.corner import BrakeCorner
+
+#: the plant node's first stderr line when numba compiles the model (no cache yet);
+#: `emb-hil run` shows it while it waits for the nodes (hil.run.hosts)
+COMPILING_NOTICE = f"plant: {COMPILE_NOTICE}"
 
 
 class CornerNode:
@@ -43,6 +51,12 @@ class CornerNode:
 
     @classmethod
     def create(cls, options) -> CornerNode:  # noqa: ANN001 - hil.nodes.factory.NodeOptions
+        from plant.corner import BrakeCorner
+        from plant.integrator import compiled_code_cached
+        from plant.physics import load_checked_params as load_params
+
+        if not compiled_code_cached():
+            print(COMPILING_NOTICE, file=sys.stderr, flush=True)
         corner = BrakeCorner(load_params(options.params_path))
         # compile (numba) the model and the sensor read-out before the run starts (a
         # first call in realtime would cost several periods), then reset

@@ -15,12 +15,15 @@ python-can ``virtual`` buses inside this process (``--bus virtual``).
 from __future__ import annotations
 
 import json
+import sys
 import threading
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from hil.bus.selection import BusSpec, close_bus, id_filters, open_bus
 from hil.nodes.base import BusLost, NodeRunner
+from hil.nodes.corner import COMPILING_NOTICE
 from hil.nodes.factory import NODE_FACTORIES, NodeOptions
 from hil.timing.placement import Plan, cpus_argv
 from hil.process.supervisor import Child, ChildExit, Supervisor, wait_for_files
@@ -31,6 +34,10 @@ NODE_MODULE = "hil.nodes.main"
 
 class NodeFailed(RuntimeError):
     """A node died or did not come up; the message names it and its exit code."""
+
+
+#: how often `wait_ready` looks at the nodes' logs for what a slow node says it is doing
+NOTICE_AFTER_S = 0.5
 
 
 class ProcessNodes:
@@ -90,8 +97,21 @@ class ProcessNodes:
         return "; ".join(parts)
 
     def wait_ready(self) -> None:
+        """Wait for every node's ready file. A node that says it compiles (the plant's
+        :data:`~hil.nodes.corner.COMPILING_NOTICE`, first run after an install) is
+        shown on stderr once (the logs are looked at every :data:`NOTICE_AFTER_S`), so a long start is explained."""
         paths = [self._paths(r)[0] for r in self.roles]
-        missing = wait_for_files(paths, self.ready_timeout_s, list(self.children.values()))
+        children = list(self.children.values())
+        deadline = time.monotonic() + self.ready_timeout_s
+        shown = False
+        while True:
+            left_s = deadline - time.monotonic()
+            missing = wait_for_files(paths, max(0.0, min(NOTICE_AFTER_S, left_s)), children)
+            if not missing or left_s <= NOTICE_AFTER_S or self.failures():
+                break
+            if not shown and any(COMPILING_NOTICE in c.log_tail(3).splitlines() for c in children):
+                print(COMPILING_NOTICE, file=sys.stderr, flush=True)
+                shown = True
         dead = self.failures()
         if dead:
             raise NodeFailed(self._describe_failures(dead))
