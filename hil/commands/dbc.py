@@ -49,6 +49,9 @@ def run(args: argparse.Namespace) -> int:  # pragma: no cover - subparser handle
 
 
 def _report(args: argparse.Namespace) -> int:
+    from hil.outputs import OutputWriter, PathCheck
+
+    PathCheck().input("--dbc", args.dbc).output("--json", args.json).check()
     contract = load_contract(args.dbc)
     load = bus_load(contract)
     print(f"{printable(contract.path)}: classic CAN {load.baudrate // 1000} kbit/s, 11-bit IDs, worst-case bit stuffing")
@@ -62,17 +65,19 @@ def _report(args: argparse.Namespace) -> int:
         f"total worst case {100 * load.total_worst:.2f}% (without stuffing {100 * load.total_nominal:.2f}%),"
         f" limit {100 * LOAD_LIMIT:.0f}%: {'OK' if load.total_worst < LOAD_LIMIT else 'OVER LIMIT'}"
     )
-    if args.json is not None:
-        try:
-            args.json.write_text(json.dumps(load.as_dict(), indent=2) + "\n")
-        except OSError as err:
-            raise InputError(f"{printable(args.json)}: cannot write ({err.strerror or err})") from None
+    outputs = OutputWriter()
+    outputs.text("--json", args.json, json.dumps(load.as_dict(), indent=2) + "\n")
+    if outputs.report():
+        return 1
     return 0 if load.total_worst < LOAD_LIMIT else 1
 
 
 def _check(args: argparse.Namespace) -> int:
     """Load (every structural check of firmware_model.com_contract), the contract's
     frames, the declared E2E lengths, then the E2E 1/2-bit proof per frame."""
+    from hil.outputs import PathCheck
+
+    PathCheck().input("file", args.file).check()
     contract = load_contract(args.file)
     where = printable(contract.path)
     contract.require(CONTRACT_FRAMES)

@@ -59,6 +59,7 @@ def snapshot(folder: Path) -> dict[str, bytes]:
     (["faults", "report", "--json", "r.md", "--markdown", "r.md"], "same file as --json r.md"),
     (["fixedpoint", "report", "--params", "p.toml", "--json", "p.toml"], "is the input"),
     (["fuzzy", "build", "--design", "d.h", "--out", "d.json"], "is the input --design d.h"),
+    (["dbc", "report", "--dbc", "X.log", "--json", "X.log"], "is the input --dbc X.log"),
 ])
 def test_outputs_that_collide_are_refused_and_nothing_is_touched(tmp_path, argv, fragment):
     params = (REPO / "plant" / "data" / "emb_default.toml").read_text()
@@ -106,6 +107,7 @@ BAD_OUTPUTS = [  # {ext}: the output's own suffix
     (["node", "ecu", "--channel", "mesh", "--stats"], ".json"),
     (["bench", "controller", "--json"], ".json"),
     (["bench", "startup", "--json"], ".json"),
+    (["dbc", "report", "--json"], ".json"),
 ])
 def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path, argv, ext, path,
                                                                       fragment):
@@ -136,6 +138,8 @@ def test_an_unknown_suffix_is_refused_before_any_work(tmp_path, argv, fragment):
     (["fixedpoint", "report", "--design", "nope.toml"], "--design nope.toml: no such file"),
     (["fuzzy", "check", "--table", "nope.json"], "--table nope.json: no such file"),
     (["node", "ecu", "--channel", "mesh", "--params", "nope.toml"], "--params nope.toml"),
+    (["dbc", "report", "--dbc", "nope.dbc"], "--dbc nope.dbc: no such file"),
+    (["dbc", "check", "nope.dbc"], "file nope.dbc: no such file"),
 ])
 def test_a_missing_input_is_refused_before_any_work(tmp_path, argv, fragment):
     refused(emb_hil(*argv, cwd=tmp_path), fragment)
