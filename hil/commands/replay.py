@@ -55,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     resim = parser.add_argument_group("ecu / plant")
     resim.add_argument("--cycle-rule", default="sequence", choices=("sequence", "time", "aligned"),
                        help="how logged frames are assigned to task cycles (see above)")
+    resim.add_argument("--impl", default="python", choices=("python", "c"),
+                       help="--into ecu: the ECU implementation, python (the integer model) or "
+                       "c (the C99 firmware through its binding)")
     resim.add_argument("--tables", metavar="PATH",
                        help="ecu: fuzzy lookup table JSON of the firmware to test "
                        "(default: the shipped table)")
@@ -108,6 +111,14 @@ def check_inputs(args: argparse.Namespace) -> None:
     check_number("--max-duration", args.max_duration, 0.0, lo_open=True, unit="s")
     check_number("--spin-ms", args.spin_ms, 0.0, MAX_SPIN_MS, unit="ms")
     check_number("--start-delay", args.start_delay, 0.0, MAX_START_DELAY_S, unit="s")
+    impl = getattr(args, "impl", "python")
+    if impl != "python":
+        from firmware_model.ecu_impl import check_ecu_impl
+        from firmware_model.errors import InputError
+
+        if args.into != "ecu":
+            raise InputError(f"--impl {impl}: applies to --into ecu only")
+        check_ecu_impl(impl)
 
 
 def _run_ecu(args: argparse.Namespace) -> int:
@@ -117,7 +128,8 @@ def _run_ecu(args: argparse.Namespace) -> int:
     log = read_log(args.log)
     with _progress("replay ecu", "cycles") as bar:
         report = replay_into_ecu(log, tables_path=args.tables, dbc_path=args.dbc,
-                                 cycle_rule=args.cycle_rule, progress=bar.update)
+                                 cycle_rule=args.cycle_rule, progress=bar.update,
+                                 impl=getattr(args, "impl", "python"))
     return _finish_resim(args, report)
 
 

@@ -55,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from hil.timing.placement import add_placement_argument
 
     parser.add_argument("--mode", choices=MODES, default="lockstep")
-    add_node_arguments(parser)
+    add_node_arguments(parser, ecu_flag="--ecu")
     add_bus_arguments(parser)
     parser.add_argument("--log", type=Path, action="append", default=[], metavar="PATH",
                         help="CAN log; format by suffix: .asc, .blf, .log (candump); "

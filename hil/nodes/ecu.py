@@ -1,4 +1,5 @@
-"""The ECU node: :class:`firmware_model.ecu.EcuTask` with the fixed-point controller.
+"""The ECU node: the ECU task (:class:`firmware_model.ecu.EcuTask`, or the C firmware with
+``--impl c``: :mod:`firmware_model.ecu_impl`) with the fixed-point controller.
 
 * lockstep: cycle k runs as soon as its inputs are complete: CORNER_ClampForce of
   cycle k, plus CORNER_MotorState and VCU_BrakeRequest when k % 10 == 0
@@ -19,6 +20,7 @@ from collections import Counter
 
 from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST, period_cycles
 from firmware_model.ecu import EcuTask
+from firmware_model.ecu_impl import DEFAULT_ECU_IMPL, make_ecu_task
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.stiffness_table import StiffnessTable, default_table
@@ -46,8 +48,9 @@ class EcuNode:
     skip_missed = True  # realtime: a release late by a whole period is dropped
 
     def __init__(self, task: EcuTask, period_s: float = 1e-3, cycles: int | None = None,
-                 spin_s: float = 0.0) -> None:
+                 spin_s: float = 0.0, impl: str = DEFAULT_ECU_IMPL) -> None:
         self.task = task
+        self.impl = impl  # which implementation ``task`` is (firmware_model.ecu_impl)
         self.period_s = period_s
         self.phase_s = period_s / 2  # realtime: released half a period after the corner
         self.cycles = cycles  # realtime: ticks to run (None: until stopped)
@@ -65,9 +68,9 @@ class EcuNode:
     def create(cls, options) -> EcuNode:  # noqa: ANN001 - hil.nodes.factory.NodeOptions
         controller = FixedFuzzyController.load(options.tables_path)
         stiffness = _stiffness(options.params_path)  # calibrated to the run's brake
-        EcuTask(controller, stiffness=stiffness).step([])  # warm-up (first-call costs)
-        return cls(EcuTask(controller, stiffness=stiffness), options.period_s, options.cycles,
-                   options.spin_s)
+        make_ecu_task(options.ecu_impl, controller, stiffness=stiffness).step([])  # warm-up
+        return cls(make_ecu_task(options.ecu_impl, controller, stiffness=stiffness),
+                   options.period_s, options.cycles, options.spin_s, options.ecu_impl)
 
     @property
     def finished(self) -> bool:
@@ -118,6 +121,7 @@ class EcuNode:
 
     def stats(self) -> dict:
         return {
+            "impl": self.impl,
             "cycles": self.task.cycle,
             "final_state": self.task.state.name,
             "saturation_count": self.task.saturation_count,

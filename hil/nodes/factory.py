@@ -30,6 +30,7 @@ from firmware_model.com_contract import (
     VCU_BRAKE_REQUEST,
     frame_id,
 )
+from firmware_model.ecu_impl import DEFAULT_ECU_IMPL, ECU_IMPLS, check_ecu_impl
 from firmware_model.errors import InputError
 from hil.faults.spec import ROLE_SALT, FaultPlan, FaultSpec, parse_fault_spec
 from hil.outputs import check_number, number
@@ -58,6 +59,7 @@ class NodeOptions:
     max_wall_s: float = 3600.0
     rt_priority: int = 0  # SCHED_FIFO priority of the nodes and the server (0 = normal)
     faults: tuple[str, ...] = ()  # --fault SPEC texts (hil.faults.spec); () = no faults
+    ecu_impl: str = DEFAULT_ECU_IMPL  # the ECU node's implementation (firmware_model.ecu_impl)
 
     def __post_init__(self) -> None:
         get_scenario(self.scenario)  # InputError for an unknown name
@@ -72,6 +74,8 @@ class NodeOptions:
         check_number("--spin", self.spin_s, 0.0, self.period_s, unit="s")
         check_number("--rt-priority", self.rt_priority, 0, MAX_RT_PRIORITY)
         check_number("--max-wall", self.max_wall_s, 0.0, lo_open=True, unit="s")
+        if self.ecu_impl not in ECU_IMPLS:
+            check_ecu_impl(self.ecu_impl)  # InputError: unknown name
 
     @property
     def duration_s(self) -> float:
@@ -100,10 +104,19 @@ class NodeOptions:
         argv += ["--spin", repr(self.spin_s), "--rt-priority", str(self.rt_priority)]
         for spec in self.faults:
             argv.append(f"--fault={spec}")  # one token: a SPEC may contain spaces
+        if self.ecu_impl != DEFAULT_ECU_IMPL:
+            argv += ["--impl", self.ecu_impl]
         return argv
 
 
-def add_node_arguments(parser: argparse.ArgumentParser) -> None:
+def add_node_arguments(parser: argparse.ArgumentParser, ecu_flag: str = "--impl") -> None:
+    """The options every node shares; ``ecu_flag`` names the ECU implementation's flag
+    (``--impl`` on `emb-hil node`, ``--ecu`` on `emb-hil run`)."""
+    parser.add_argument(ecu_flag, dest="ecu_impl", choices=tuple(ECU_IMPLS),
+                        default=DEFAULT_ECU_IMPL,
+                        help="ECU implementation: python (the integer model, the specification) "
+                        "or c (the C99 firmware of firmware_model/c through its binding, "
+                        "bit-exact with it); the ECU node only")
     parser.add_argument("--scenario", default="paper-fig7", help="scenario name (hil.scenarios)")
     parser.add_argument("--duration", **number(0.0, MAX_DURATION_S, lo_open=True, unit="s"),
                         default=None, metavar="S", help="override the scenario's duration (s)")
@@ -142,7 +155,16 @@ def options_from_args(args: argparse.Namespace) -> NodeOptions:
                   and getattr(args, "command", "") == "run" else 0)
         ),
         faults=tuple(getattr(args, "fault", None) or ()),
+        ecu_impl=_checked_impl(args),
     )
+
+
+def _checked_impl(args: argparse.Namespace) -> str:
+    """The ECU implementation asked for; InputError (naming the flag the user typed)
+    when it cannot run here, e.g. ``c`` without the compiled module."""
+    impl = getattr(args, "ecu_impl", DEFAULT_ECU_IMPL)
+    check_ecu_impl(impl, "--ecu" if getattr(args, "command", "") == "run" else "--impl")
+    return impl
 
 
 #: frames a lockstep node waits for before its next step (docs/architecture.md, cycle

@@ -46,6 +46,7 @@ from pathlib import Path
 from firmware_model.com_contract import ECU_STATUS, ECU_VOLTAGE_CMD, load_contract
 from firmware_model.ecu import ECU_INPUTS, ECU_OUTPUTS, EcuTask, RawController
 from firmware_model.ecu_config import EcuConfig
+from firmware_model.ecu_impl import make_ecu_task
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
@@ -201,8 +202,12 @@ def replay_into_ecu(
     dbc_path: str | Path | None = None,
     cycle_rule: str = "sequence",
     progress: Callable[[int, int], None] | None = None,
+    impl: str = "python",
 ) -> ReplayReport:
     """Feed ``log``'s ECU inputs into a fresh ECU and compare its outputs.
+
+    ``impl``: the ECU implementation (:mod:`firmware_model.ecu_impl`: ``python``, the
+    integer model, or ``c``, the C firmware); the report names it.
 
     ``controller``: any raw controller (``step(int) -> int``); default the
     fixed-point controller of ``tables_path`` (the shipped table if None).
@@ -228,7 +233,7 @@ def replay_into_ecu(
     skipped["after the last cycle"] = split.not_fed
 
     expected = logged_streams(frames, out_layouts, split)
-    task = EcuTask(controller, config, contract)
+    task = make_ecu_task(impl, controller, config, contract)
     actual: dict[int, list[StreamFrame]] = {layout.frame_id: [] for layout in out_layouts}
     fed = 0
     if aligned:
@@ -250,6 +255,7 @@ def replay_into_ecu(
     report = ReplayReport(mode="ecu", log=log.summary(), cycle_rule=cycle_rule,
                           cycles=len(split.inputs), frames_fed=fed, skipped=skipped,
                           tolerances={"all signals": "exact (byte-identical payload)"})
+    report.extra["ecu_impl"] = impl
     if aligned:
         report.extra["aligned"] = {"window_s": ALIGN_WINDOW_S,
                                    "frame_deferrals": aligner.deferrals,

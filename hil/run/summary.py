@@ -88,6 +88,7 @@ def build_summary(result, cfg, reference: bool = True) -> dict[str, Any]:  # noq
     summary: dict[str, Any] = {
         "scenario": options.scenario,
         "mode": cfg.mode,
+        "ecu_impl": options.ecu_impl,
         "bus": result.bus_description,
         "cycles_planned": options.cycles,
         "cycles_completed": monitor.voltage_count,

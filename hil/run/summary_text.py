@@ -31,7 +31,8 @@ def work_text(timing: dict) -> str:
 def terminal_lines(summary: dict[str, Any]) -> list[str]:
     """A few human lines for stderr/stdout."""
     lines = [
-        f"scenario {summary['scenario']}  mode {summary['mode']}  bus {summary['bus']}",
+        f"scenario {summary['scenario']}  mode {summary['mode']}  ecu {summary['ecu_impl']}  "
+        f"bus {summary['bus']}",
         f"cycles {summary['cycles_completed']}/{summary['cycles_planned']}  "
         f"sim {summary['sim_s']:.3f} s  loop {summary['loop_wall_s']:.2f} s  "
         f"({summary['sim_s_per_wall_s'] or 0:.2f} sim s / wall s)  total wall "

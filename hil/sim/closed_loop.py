@@ -86,23 +86,31 @@ class ForceErrorCycle:
         return self.controller.step(error)
 
 
-def _full_ecu(params_path: str | None = None) -> CycleController:
-    from firmware_model.ecu import EcuTask
+def _full_ecu(params_path: str | None = None, impl: str = "python") -> CycleController:
+    """The full ECU task of implementation ``impl`` (firmware_model.ecu_impl) behind the
+    corner COM and the VCU packer; InputError when ``impl`` cannot run here."""
+    from firmware_model.ecu_impl import ecu_impl_unavailable, make_ecu_task
     from plant.calibration import table_for_params
     from hil.sim.loop_adapter import FullEcuCycle  # the HIL's own COM/ECU stack
 
-    return FullEcuCycle(EcuTask(FixedFuzzyController.load(), stiffness=table_for_params(params_path)))
+    reason = ecu_impl_unavailable(impl)
+    if reason is not None:
+        raise InputError(f"--controller {'ecu-c' if impl == 'c' else 'ecu'}: {reason}")
+    return FullEcuCycle(make_ecu_task(impl, FixedFuzzyController.load(),
+                                      stiffness=table_for_params(params_path)))
 
 
 #: Per-cycle controllers selectable by name (``emb-hil sim --controller``): the float
 #: reference, the integer ECU controller, and the full ECU task (corner COM, VCU
-#: packer, E2E, state machine and the integer controller: hil.sim.loop_adapter).
+#: packer, E2E, state machine and the integer controller: hil.sim.loop_adapter), as the
+#: Python model (``ecu``) or as the C firmware (``ecu-c``, firmware_model.ecu_c).
 #: Each factory takes the plant parameter file of the run (None: the packaged one):
 #: the full ECU calibrates its stiffness check to it, the bare controllers ignore it.
 CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
     "fuzzy-float": lambda _params: ForceErrorCycle(FloatFuzzyController(load_design())),
     "fuzzy-fixed": lambda _params: ForceErrorCycle(FixedFuzzyController.load()),
     "ecu": _full_ecu,
+    "ecu-c": lambda params: _full_ecu(params, "c"),
 }
 
 
