@@ -9,6 +9,7 @@ import-linter contracts in pyproject.toml check):
 * :mod:`hil.bus`      which python-can bus, the servers behind it, emb-mesh, bus load;
 * :mod:`hil.logs`     CAN logs written and read by file suffix;
 * :mod:`hil.scenarios` the clamp-force requests a VCU plays;
+* :mod:`hil.firmware` the C ECU cross-built for a Cortex-M4: size, stack, QEMU runs;
 * :mod:`hil.nodes`    the bus nodes (plant, ECU, VCU) and the bus monitor;
 * :mod:`hil.sim`      the one-process closed loop and its metrics;
 * :mod:`hil.replay`   logs replayed onto a bus or into the ECU and the corner;
