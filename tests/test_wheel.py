@@ -248,6 +248,10 @@ def test_commands_from_another_directory(installed: Installed) -> None:
     metrics = json.loads(sim.stdout)
     assert metrics["scenario"] == "step" and metrics["controller"] == "ecu"
     assert 0 < metrics["rise_time_s"] < 0.5, metrics
+    if any(n.startswith("firmware_model/_ecu_c") for n in _wheel_names(installed.wheel)):
+        # built with a C compiler: the C firmware runs from the wheel, as the Python ECU
+        sim_c = _run([exe, "sim", "--scenario", "step", "--controller", "ecu-c"], cwd=cwd, env=env)
+        assert json.loads(sim_c.stdout) == {**metrics, "controller": "ecu-c"}
 
     log, summary_path = cwd / "run.asc", cwd / "run.json"
     _run([exe, "run", "--scenario", "paper-fig7", "--duration", "0.3",
@@ -279,3 +283,41 @@ def test_commands_from_another_directory(installed: Installed) -> None:
 
     # the commands wrote only what they were asked to, into the working directory
     assert sorted(p.name for p in cwd.iterdir()) == ["run.asc", "run.json"]
+
+
+def test_a_wheel_built_without_a_c_compiler_installs_and_refuses_the_c_ecu_in_one_line(
+        installed: Installed, tmp_path: Path) -> None:
+    """No C compiler at build time (CC=/bin/false): the optional extension is skipped with
+    a warning, the wheel installs and runs the Python ECU, and every way of asking for
+    the C ECU is one line naming the reason, exit 2."""
+    if not any(n.startswith("firmware_model/_ecu_c") for n in _wheel_names(installed.wheel)):
+        pytest.skip("the first wheel was built without the C ECU already (no C compiler here)")
+    dist, venv, work = tmp_path / "dist", tmp_path / "venv", tmp_path / "work"
+    env = {**os.environ, "CC": "/bin/false", "LDSHARED": "/bin/false"}
+    _run([sys.executable, "-m", "build", "--no-isolation", "--wheel", "--outdir", dist,
+          installed.src], cwd=tmp_path, env=env, timeout=BUILD_TIMEOUT_S)
+    (wheel,) = dist.glob("emb_hil-*.whl")
+    assert not any(n.startswith("firmware_model/_ecu_c") for n in _wheel_names(wheel))
+    _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=tmp_path)
+    _run([sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "install",
+          "--no-deps", "--no-index", "--no-compile", "--disable-pip-version-check", wheel],
+         cwd=tmp_path, env=_clean_env(venv), timeout=BUILD_TIMEOUT_S)
+    purelib = _run([venv / "bin" / "python", "-c",
+                    "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                   cwd=tmp_path, env=_clean_env(venv)).stdout.strip()
+    (Path(purelib) / "_emb_hil_test_dependencies.pth").write_text(
+        "".join(f"{d}\n" for d in _dependency_dirs()))
+    work.mkdir()
+    exe, env = venv / "bin" / "emb-hil", _clean_env(venv)
+    assert json.loads(_run([exe, "sim", "--scenario", "step", "--controller", "ecu"],
+                           cwd=work, env=env).stdout)["controller"] == "ecu"
+    for argv in (["sim", "--controller", "ecu-c"], ["run", "--ecu", "c"],
+                 ["node", "ecu", "--impl", "c"],
+                 ["replay", str(REPO / "can" / "logs" / "paper-fig7.asc"), "--into", "ecu",
+                  "--impl", "c"]):
+        proc = subprocess.run([str(exe), *argv], cwd=work, env=env, capture_output=True,
+                              text=True, timeout=COMMAND_TIMEOUT_S, stdin=subprocess.DEVNULL)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1, (argv, proc.stderr)
+        assert "the C ECU is not built" in lines[0] and "Traceback" not in proc.stderr, lines
+    assert list(work.iterdir()) == []
