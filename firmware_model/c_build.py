@@ -123,6 +123,8 @@ const ecu_params_t *ecu_c_default_params(void);
 const char *ecu_c_sources_sha256(void);
 void ecu_c_fuzzy_steps(const fuzzy_table_t *t, const int32_t *in, int32_t *out, size_t n);
 void ecu_c_stiffness_lookups(const stiffness_table_t *t, const int32_t *in, int32_t *out, size_t n);
+void ecu_c_run_cycles(ecu_state_t *s, const can_frame_t *rx, const uint32_t *n_rx, size_t cycles,
+                      can_frame_t *tx, uint32_t *n_tx);
 """
 
 PREAMBLE = """
@@ -147,6 +149,20 @@ void ecu_c_stiffness_lookups(const stiffness_table_t *t, const int32_t *in, int3
     size_t i;
     for (i = 0; i < n; ++i) {
         out[i] = stiffness_force_raw(t, in[i]);
+    }
+}
+
+/* ``cycles`` task cycles: cycle k gets the next n_rx[k] frames of the packed array rx
+   and leaves its frames at tx[k * ECU_MAX_TX_FRAMES ...] and their number in n_tx[k] */
+void ecu_c_run_cycles(ecu_state_t *s, const can_frame_t *rx, const uint32_t *n_rx, size_t cycles,
+                      can_frame_t *tx, uint32_t *n_tx)
+{
+    size_t k;
+    size_t n;
+    for (k = 0; k < cycles; ++k) {
+        ecu_step(s, rx, n_rx[k], tx + k * ECU_MAX_TX_FRAMES, &n);
+        n_tx[k] = (uint32_t)n;
+        rx += n_rx[k];
     }
 }
 """
