@@ -284,6 +284,16 @@ def compare_episodes(episodes: Sequence[Episode], *, seed: int = 0, config: EcuC
     return result
 
 
+def random_traffic(cycles: int, seed: int) -> list[list[CanFrame]]:
+    """The receive frames, per cycle, of about ``cycles`` cycles of seeded random episodes
+    without the power-on resets (a run on the target resets once, at its start): the
+    test vectors of `emb-hil firmware check --random`."""
+    rng = random.Random(seed)
+    episodes = [e for e in random_episodes(rng, cycles) if e.kind != "reset"]
+    traffic = Traffic(load_contract(), default_table(), rng.getrandbits(32))
+    return [frames for episode in episodes for frames, _reset in traffic.cycles(episode)]
+
+
 def compare_random(cycles: int, seed: int, check_state_every: int = 1) -> int:
     """Mismatching cycles of ``cycles`` cycles of seeded random traffic (0: bit-exact)."""
     rng = random.Random(seed)

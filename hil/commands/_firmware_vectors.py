@@ -85,3 +85,15 @@ def log_vectors(path: Path, cycle_rule: str | None = None,
         raise InputError(f"{path}: no {ECU_VOLTAGE_CMD} frame: no ECU cycle to test")
     task = EcuTask(controller, None, contract)
     return LogVectors(log=path, cycle_rule=rule, rx=rx, expected_tx=[task.step(c) for c in rx])
+
+
+def random_vectors(cycles: int, seed: int) -> LogVectors:
+    """About ``cycles`` cycles of seeded random receive traffic
+    (:func:`firmware_model.ecu_c_check.random_traffic`) and the model's frames for them;
+    ``log`` names the set (``random:CYCLES:SEED``)."""
+    from firmware_model.ecu_c_check import random_traffic
+
+    rx = random_traffic(cycles, seed)
+    task = EcuTask(FixedFuzzyController.load())
+    return LogVectors(log=Path(f"random:{cycles}:{seed}"), cycle_rule=f"seed {seed}", rx=rx,
+                      expected_tx=[task.step(c) for c in rx])

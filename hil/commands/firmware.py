@@ -22,7 +22,8 @@ size:   cross-compile firmware_model/c/ (arm-none-eabi-gcc -mcpu=cortex-m4 -mthu
 check:  run CAN logs (default: every reference log of can/logs) through the firmware
         on the emulated Cortex-M4 (qemu-system-arm -M mps2-an386): per task cycle the
         frames the Python replay feeds the ECU go in, and every frame the firmware sends
-        is compared bit for bit with what the Python model (firmware_model.ecu) sends.
+        is compared bit for bit with what the Python model (firmware_model.ecu) sends;
+        --random CYCLES adds seeded random faulty receive traffic as one more set.
         Prints per log the cycles, the differing frames, and the instructions per
         ecu_step call (max, mean), exact: counted from QEMU's one-line-per-instruction
         execution log, the counter first proven on a loop of known count. The share of
@@ -62,6 +63,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     check.add_argument("--cycle-rule", choices=("sequence", "time", "aligned"), default=None,
                        help="how logged inputs make task cycles (default: the manifest's rule "
                        "for a reference log, else sequence)")
+    check.add_argument("--random", **number(0, 1_000_000, integer=True), default=0,
+                       metavar="CYCLES",
+                       help="also run about CYCLES cycles of seeded random receive traffic "
+                       "(lost, corrupt, repeated, late, babbling and out-of-range frames, "
+                       "timeouts: firmware_model.ecu_c_check) as one more vector set")
+    check.add_argument("--seed", **number(0, 2**32 - 1, integer=True), default=0,
+                       help="seed of --random (default 0)")
     check.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON")
     check.add_argument("--no-count", action="store_true",
                        help="compare frames only, without the instruction count (faster)")
@@ -247,7 +255,7 @@ def _check(args: argparse.Namespace) -> int:
     import tempfile
     import time
 
-    from hil.commands._firmware_vectors import log_vectors
+    from hil.commands._firmware_vectors import log_vectors, random_vectors
     from hil.firmware import counter_proof, toolchain
     from hil.firmware.build import BuildError
     from hil.firmware.qemu import QemuError
@@ -256,6 +264,7 @@ def _check(args: argparse.Namespace) -> int:
     from hil.replay.reference_logs import reference_logs
 
     logs = list(args.logs) or [path for _entry, path in reference_logs()]
+    check_number("--random", args.random, 0, 1_000_000)
     paths = PathCheck()
     for log in logs:
         paths.input("LOG", log)
@@ -264,6 +273,8 @@ def _check(args: argparse.Namespace) -> int:
     folder = _firmware_dir(args)
     tc = toolchain.find()
     vectors = [log_vectors(log, args.cycle_rule) for log in logs]  # bad logs: before the work
+    if args.random:
+        vectors.append(random_vectors(args.random, args.seed))
     start = time.perf_counter()
     report: dict[str, Any] = {"logs": []}
     with tempfile.TemporaryDirectory(prefix="emb-hil-firmware-") as tmp:

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from firmware_model.frames import CanFrame
-from hil.commands._firmware_vectors import log_vectors
+from hil.commands._firmware_vectors import log_vectors, random_vectors
 from hil.firmware import build, counter_proof, disassembly, qemu, stack, target, toolchain
 from hil.replay.reference_logs import reference_logs
 
@@ -57,6 +57,19 @@ def test_every_reference_log_is_bit_exact_on_the_m4(
                            disassembly.functions(tc, firmware.size_elf),
                            disassembly.address_taken(tc, list(firmware.firmware_objects)))
     assert 0 < result.stack_peak_bytes <= report.worst("ecu_step").worst_bytes
+
+
+def test_random_faulty_traffic_is_bit_exact_on_the_m4(
+        tc: toolchain.Toolchain, firmware: build.FirmwareBuild, tmp_path: Path) -> None:
+    """Lost, corrupt, repeated, late, babbling and out-of-range frames and timeouts
+    (firmware_model.ecu_c_check.random_traffic) through the M4 firmware, uncounted."""
+    vectors = random_vectors(1500, seed=3)
+    assert max(map(len, vectors.rx)) > 3 and min(map(len, vectors.rx)) == 0  # babble, silence
+    result = target.run_vectors(tc, firmware.vectors_elf, vectors.rx, tmp_path, timeout_s=TIMEOUT_S,
+                                count=False)
+    diffs = target.compare(vectors.expected_tx, result.tx)
+    assert diffs == [], [d.describe() for d in diffs[:5]]
+    assert sum(map(len, result.tx)) >= len(vectors.rx)
 
 
 def test_a_changed_firmware_shows_as_differing_frames(tc: toolchain.Toolchain, tmp_path: Path) -> None:
