@@ -91,7 +91,8 @@ from firmware_model.plausibility import force_gradient_plausible
 from firmware_model.scaling import VOLTAGE
 from firmware_model.stiffness_table import StiffnessTable, default_table
 
-__all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController", "ECU_INPUTS", "ECU_OUTPUTS"]
+__all__ = ["EcuTask", "EcuState", "EcuConfig", "RawController", "controller_step", "ECU_INPUTS",
+           "ECU_OUTPUTS"]
 
 #: the frames the ECU task receives and sends (contract names, in this order)
 ECU_INPUTS = (VCU_BRAKE_REQUEST, CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE)
@@ -110,9 +111,24 @@ def _count_up(count: int) -> int:
 
 
 class RawController(Protocol):
-    """Any controller with an integer step: raw force error (1 N) -> raw voltage (0.01 V)."""
+    """Any controller with an integer step: raw force error (1 N) -> raw voltage (0.01 V).
+
+    The protocol has one optional extension, for controllers that need the request
+    itself (an integrator reset at a zero request, a feed-forward): a class attribute
+    ``takes_request = True`` makes the task call ``step(force_error_raw, request_raw)``
+    with the request it works on this cycle (uint16, 1 N). Without it the call is
+    ``step(force_error_raw)``, exactly as before (:func:`controller_step`). An optional
+    ``reset()`` is called on READY -> ACTIVE.
+    """
 
     def step(self, force_error_raw: int) -> int: ...
+
+
+def controller_step(controller: RawController, force_error_raw: int, request_raw: int) -> int:
+    """One controller step through the raw protocol (with the request if it takes one)."""
+    if getattr(controller, "takes_request", False):
+        return controller.step(force_error_raw, request_raw)  # type: ignore[call-arg]
+    return controller.step(force_error_raw)
 
 
 class EcuTask:
@@ -383,7 +399,8 @@ class EcuTask:
             self.voltage_raw = 0
             self.drive_enable = 0
             return
-        voltage_raw = int(self.controller.step(self.request_in_use_raw - self.force_raw))
+        voltage_raw = int(controller_step(self.controller, self.request_in_use_raw - self.force_raw,
+                                          self.request_in_use_raw))
         if voltage_raw > VOLTAGE.valid_max or voltage_raw < VOLTAGE.valid_min:
             voltage_raw = VOLTAGE.valid_max if voltage_raw > 0 else VOLTAGE.valid_min
             self.saturation_count += 1

@@ -57,3 +57,7 @@ VOLTAGE = RawScaling("motor_voltage", "V", 0.01, -32_768, 32_767, -2_400, 2_400)
 
 #: clamp-force error raw = request raw - measured raw; LSB equals CLAMP_FORCE.lsb.
 FORCE_ERROR_LSB_N = CLAMP_FORCE.lsb
+
+#: the paper's supply limit, +-20 V (0.01 V raw): every controller saturates its command
+#: here (the fuzzy table reaches it as the centroid of its PB set), inside the valid +-24 V.
+SUPPLY_LIMIT_RAW = 2000

@@ -1,5 +1,6 @@
 """The ECU node: the ECU task (:class:`firmware_model.ecu.EcuTask`, or the C firmware with
-``--impl c``: :mod:`firmware_model.ecu_impl`) with the fixed-point controller.
+``--impl c``: :mod:`firmware_model.ecu_impl`) with the integer controller chosen by
+``--controller`` (:mod:`firmware_model.controllers`; default the paper's table law).
 
 * lockstep: cycle k runs as soon as its inputs are complete: CORNER_ClampForce of
   cycle k, plus CORNER_MotorState and VCU_BrakeRequest when k % 10 == 0
@@ -22,7 +23,7 @@ from firmware_model.com_contract import CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, 
 from firmware_model.ecu import EcuTask
 from firmware_model.ecu_impl import DEFAULT_ECU_IMPL, make_ecu_task
 from firmware_model.frames import CanFrame
-from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.controllers import make_ecu_controller
 from firmware_model.stiffness_table import StiffnessTable, default_table
 from hil.nodes.base import count_rx_checks
 from hil.nodes.monitor import ID_FORCE, ID_MOTOR, ID_REQUEST
@@ -66,9 +67,10 @@ class EcuNode:
 
     @classmethod
     def create(cls, options) -> EcuNode:  # noqa: ANN001 - hil.nodes.factory.NodeOptions
-        controller = FixedFuzzyController.load(options.tables_path)
+        controller = make_ecu_controller(options.controller, options.tables_path)
         stiffness = _stiffness(options.params_path)  # calibrated to the run's brake
-        make_ecu_task(options.ecu_impl, controller, stiffness=stiffness).step([])  # warm-up
+        warm_up = make_ecu_controller(options.controller, options.tables_path)  # own state
+        make_ecu_task(options.ecu_impl, warm_up, stiffness=stiffness).step([])
         return cls(make_ecu_task(options.ecu_impl, controller, stiffness=stiffness),
                    options.period_s, options.cycles, options.spin_s, options.ecu_impl)
 

@@ -30,6 +30,7 @@ from firmware_model.com_contract import (
     VCU_BRAKE_REQUEST,
     frame_id,
 )
+from firmware_model.controllers import DEFAULT_CONTROLLER, ECU_CONTROLLERS, check_controller
 from firmware_model.ecu_impl import DEFAULT_ECU_IMPL, ECU_IMPLS, check_ecu_impl
 from firmware_model.errors import InputError
 from hil.faults.spec import ROLE_SALT, FaultPlan, FaultSpec, parse_fault_spec
@@ -60,6 +61,7 @@ class NodeOptions:
     rt_priority: int = 0  # SCHED_FIFO priority of the nodes and the server (0 = normal)
     faults: tuple[str, ...] = ()  # --fault SPEC texts (hil.faults.spec); () = no faults
     ecu_impl: str = DEFAULT_ECU_IMPL  # the ECU node's implementation (firmware_model.ecu_impl)
+    controller: str = DEFAULT_CONTROLLER  # the ECU node's controller (firmware_model.controllers)
 
     def __post_init__(self) -> None:
         get_scenario(self.scenario)  # InputError for an unknown name
@@ -76,6 +78,7 @@ class NodeOptions:
         check_number("--max-wall", self.max_wall_s, 0.0, lo_open=True, unit="s")
         if self.ecu_impl not in ECU_IMPLS:
             check_ecu_impl(self.ecu_impl)  # InputError: unknown name
+        check_controller(self.controller, self.ecu_impl)  # InputError: unknown, or not in C
 
     @property
     def duration_s(self) -> float:
@@ -106,6 +109,8 @@ class NodeOptions:
             argv.append(f"--fault={spec}")  # one token: a SPEC may contain spaces
         if self.ecu_impl != DEFAULT_ECU_IMPL:
             argv += ["--impl", self.ecu_impl]
+        if self.controller != DEFAULT_CONTROLLER:
+            argv += ["--controller", self.controller]
         return argv
 
 
@@ -117,6 +122,10 @@ def add_node_arguments(parser: argparse.ArgumentParser, ecu_flag: str = "--impl"
                         help="ECU implementation: python (the integer model, the specification) "
                         "or c (the C99 firmware of firmware_model/c through its binding, "
                         "bit-exact with it); the ECU node only")
+    parser.add_argument("--controller", choices=tuple(ECU_CONTROLLERS), default=DEFAULT_CONTROLLER,
+                        help="the ECU's integer controller (firmware_model.controllers; default "
+                        f"{DEFAULT_CONTROLLER}, the paper's table law; the C ECU runs that one "
+                        "only); the ECU node only")
     parser.add_argument("--scenario", default="paper-fig7", help="scenario name (hil.scenarios)")
     parser.add_argument("--duration", **number(0.0, MAX_DURATION_S, lo_open=True, unit="s"),
                         default=None, metavar="S", help="override the scenario's duration (s)")
@@ -156,6 +165,7 @@ def options_from_args(args: argparse.Namespace) -> NodeOptions:
         ),
         faults=tuple(getattr(args, "fault", None) or ()),
         ecu_impl=_checked_impl(args),
+        controller=getattr(args, "controller", DEFAULT_CONTROLLER),
     )
 
 

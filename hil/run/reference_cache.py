@@ -27,6 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import firmware_model
+from firmware_model.controllers import DEFAULT_CONTROLLER
 import plant
 
 from hil.nodes.factory import NodeOptions
@@ -65,6 +66,8 @@ def reference_key(options: NodeOptions) -> str:
     digest = hashlib.sha256(FORMAT.encode())
     digest.update(json.dumps([options.scenario, options.duration_s, options.period_s,
                               options.cycles]).encode())
+    if options.controller != DEFAULT_CONTROLLER:  # the default's keys stay as they were
+        digest.update(b"controller\0" + options.controller.encode())
     for given in (options.params_path, options.tables_path):
         digest.update(b"\0" if given is None else b"\1" + Path(given).read_bytes())
     root = Path(firmware_model.__file__).resolve().parent.parent

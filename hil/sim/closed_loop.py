@@ -32,11 +32,15 @@ from typing import Protocol
 
 import numpy as np
 
+from firmware_model.controllers import DEFAULT_CONTROLLER, make_ecu_controller
+from firmware_model.ecu import RawController, controller_step
 from firmware_model.errors import InputError
 from firmware_model.fixedpoint import INT32_MAX, INT32_MIN, saturate
 from firmware_model.fuzzy_design import load_design
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.fuzzy_float import FloatFuzzyController
+from firmware_model.fuzzy_rate import FixedFuzzyRateController, FloatFuzzyRateController
+from firmware_model.pi_control import FixedPiController, FloatPiController
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
 from hil.scenarios import Scenario
 from plant.corner import BrakeCorner
@@ -69,26 +73,24 @@ class CycleController(Protocol):
     def cycle(self, inputs: CycleInputs) -> int: ...
 
 
-class RawController(Protocol):
-    """The raw controller protocol used by the ECU (firmware_model)."""
-
-    def step(self, force_error_raw: int) -> int: ...
-
-
 class ForceErrorCycle:
-    """Adapter: error = request raw - measured raw (int32), voltage = controller.step(error)."""
+    """Adapter: error = request raw - measured raw (int32), voltage = controller.step(error)
+    (``step(error, request raw)`` for a controller with ``takes_request``, as the ECU task
+    calls it: :func:`firmware_model.ecu.controller_step`)."""
 
     def __init__(self, controller: RawController) -> None:
         self.controller = controller
 
     def cycle(self, inputs: CycleInputs) -> int:
         error = saturate(inputs.request_raw - inputs.measured_force_raw, INT32_MIN, INT32_MAX)
-        return self.controller.step(error)
+        return controller_step(self.controller, error, inputs.request_raw)
 
 
-def _full_ecu(params_path: str | None = None, impl: str = "python") -> CycleController:
-    """The full ECU task of implementation ``impl`` (firmware_model.ecu_impl) behind the
-    corner COM and the VCU packer; InputError when ``impl`` cannot run here."""
+def _full_ecu(params_path: str | None = None, impl: str = "python",
+              controller: str = DEFAULT_CONTROLLER) -> CycleController:
+    """The full ECU task of implementation ``impl`` (firmware_model.ecu_impl) with the ECU
+    controller ``controller`` (firmware_model.controllers) behind the corner COM and the
+    VCU packer; InputError when ``impl`` cannot run here."""
     from firmware_model.ecu_impl import ecu_impl_unavailable, make_ecu_task
     from plant.calibration import table_for_params
     from hil.sim.loop_adapter import FullEcuCycle  # the HIL's own COM/ECU stack
@@ -96,20 +98,31 @@ def _full_ecu(params_path: str | None = None, impl: str = "python") -> CycleCont
     reason = ecu_impl_unavailable(impl)
     if reason is not None:
         raise InputError(f"--controller {'ecu-c' if impl == 'c' else 'ecu'}: {reason}")
-    return FullEcuCycle(make_ecu_task(impl, FixedFuzzyController.load(),
+    return FullEcuCycle(make_ecu_task(impl, make_ecu_controller(controller),
                                       stiffness=table_for_params(params_path)))
 
 
-#: Per-cycle controllers selectable by name (``emb-hil sim --controller``): the float
-#: reference, the integer ECU controller, and the full ECU task (corner COM, VCU
+#: Per-cycle controllers selectable by name (``emb-hil sim --controller``): for each law
+#: of the family its float reference (``-float``) and its integer ECU implementation
+#: (``-fixed``): the paper's fuzzy map (``fuzzy-``, firmware_model.fuzzy_fixed), the PI
+#: with clamping anti-windup (``pi-``, firmware_model.pi_control) and the fuzzy map on
+#: the predicted error plus a band-limited integral (``fuzzy-rate-``,
+#: firmware_model.fuzzy_rate); and the full ECU task (corner COM, VCU
 #: packer, E2E, state machine and the integer controller: hil.sim.loop_adapter), as the
-#: Python model (``ecu``) or as the C firmware (``ecu-c``, firmware_model.ecu_c).
+#: Python model (``ecu``, ``ecu-pi``, ``ecu-fuzzy-rate``) or as the C firmware (``ecu-c``,
+#: firmware_model.ecu_c, the table controller only).
 #: Each factory takes the plant parameter file of the run (None: the packaged one):
 #: the full ECU calibrates its stiffness check to it, the bare controllers ignore it.
 CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
     "fuzzy-float": lambda _params: ForceErrorCycle(FloatFuzzyController(load_design())),
     "fuzzy-fixed": lambda _params: ForceErrorCycle(FixedFuzzyController.load()),
+    "pi-float": lambda _params: ForceErrorCycle(FloatPiController()),
+    "pi-fixed": lambda _params: ForceErrorCycle(FixedPiController()),
+    "fuzzy-rate-float": lambda _params: ForceErrorCycle(FloatFuzzyRateController()),
+    "fuzzy-rate-fixed": lambda _params: ForceErrorCycle(FixedFuzzyRateController()),
     "ecu": _full_ecu,
+    "ecu-pi": lambda params: _full_ecu(params, controller="pi"),
+    "ecu-fuzzy-rate": lambda params: _full_ecu(params, controller="fuzzy-rate"),
     "ecu-c": lambda params: _full_ecu(params, "c"),
 }
 

@@ -1,0 +1,62 @@
+"""The ECU's integer controllers by name (the registry `emb-hil run --controller` uses).
+
+Each factory takes the fuzzy table path of the run (None: the packaged table; the
+controllers built on the paper's map use it) and returns a fresh controller speaking
+the raw protocol of :class:`firmware_model.ecu.RawController`. ``fuzzy`` is the
+paper's single-input table law and the ECU's default; the C firmware
+(:mod:`firmware_model.ecu_c`) runs that one only (:data:`C_ECU_CONTROLLERS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from firmware_model.errors import InputError
+
+DEFAULT_CONTROLLER = "fuzzy"
+
+
+def _fuzzy(tables_path: Path | None):  # noqa: ANN202 - FixedFuzzyController
+    from firmware_model.fuzzy_fixed import FixedFuzzyController
+
+    return FixedFuzzyController.load(tables_path)
+
+
+def _pi(_tables_path: Path | None):  # noqa: ANN202 - FixedPiController
+    from firmware_model.pi_control import FixedPiController
+
+    return FixedPiController()
+
+
+def _fuzzy_rate(tables_path: Path | None):  # noqa: ANN202 - FixedFuzzyRateController
+    from firmware_model.fuzzy_fixed import FixedFuzzyController
+    from firmware_model.fuzzy_rate import FixedFuzzyRateController
+
+    return FixedFuzzyRateController(table_controller=FixedFuzzyController.load(tables_path))
+
+
+#: controller name -> factory(tables_path) of the integer ECU controller
+ECU_CONTROLLERS: dict[str, Callable[[Path | None], object]] = {
+    "fuzzy": _fuzzy,
+    "pi": _pi,
+    "fuzzy-rate": _fuzzy_rate,
+}
+#: the controllers the C firmware implements
+C_ECU_CONTROLLERS = frozenset({"fuzzy"})
+
+
+def check_controller(name: str, ecu_impl: str = "python", flag: str = "--controller") -> None:
+    """InputError (one line) for an unknown name, or one the ECU ``ecu_impl`` lacks."""
+    if name not in ECU_CONTROLLERS:
+        raise InputError(f"{flag} {name!r}: unknown ECU controller "
+                         f"(known: {', '.join(ECU_CONTROLLERS)})")
+    if ecu_impl == "c" and name not in C_ECU_CONTROLLERS:
+        raise InputError(f"{flag} {name}: the C ECU runs the table controller only "
+                         f"({', '.join(sorted(C_ECU_CONTROLLERS))}); use --ecu python")
+
+
+def make_ecu_controller(name: str, tables_path: Path | None = None):  # noqa: ANN201
+    """A fresh integer controller registered as ``name`` (InputError if unknown)."""
+    check_controller(name)
+    return ECU_CONTROLLERS[name](tables_path)
