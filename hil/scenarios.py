@@ -23,6 +23,21 @@ sine           10 kN preload from 0.05 s, then 10 kN + 5 kN sin(2 pi 2 Hz (t - 0
 release        15 kN from 0.05 s, released to 0 at 0.3 s, run to 0.6 s (apply, release
                and the return into the air gap)
 =============  ==========================================================================
+
+Hard scenarios (``HARD_SCENARIOS``, beside the five; ``ALL_SCENARIOS`` holds both and
+``get_scenario`` finds either). The plant tolerances, the sensor noise and the hot pad
+are plant variants, not commands: hil.sim.plants (``--plant``); a hard case is a
+scenario and a plant variant named together, e.g. ``--scenario hold --plant hot-pad``.
+
+=============  ==========================================================================
+name           command
+=============  ==========================================================================
+hold           10 kN from 0.05 s, held to 1.5 s (the long hold of the hot-pad variant:
+               its pad softens by 20 % from 0.3 s to 1.3 s while the command stays)
+abs-8hz        8 kN preload from 0.05 s, then 8 kN + 4 kN sin(2 pi 8 Hz (t - 0.3 s)) from
+               0.3 s to 0.8 s (ABS modulation, 5-10 Hz band: four periods, peak rate
+               2 pi 8 Hz x 4 kN = 201 kN/s, about what the plant makes at 20 V)
+=============  ==========================================================================
 """
 
 from __future__ import annotations
@@ -113,11 +128,24 @@ SCENARIOS: dict[str, Scenario] = _registry(
 )
 
 
+#: Beyond the five (module docstring): a long hold and an ABS-rate modulation.
+HARD_SCENARIOS: dict[str, Scenario] = _registry(
+    StepScenario("hold", "10 kN from 0.05 s, held to 1.5 s (hot-pad drift)", 1.5, 0.05, 0.05,
+                 level_n=10_000.0),
+    SineScenario("abs-8hz", "8 kN preload, then 8 kN +- 4 kN at 8 Hz from 0.3 s (ABS)", 0.8,
+                 0.05, 0.3, preload_n=8_000.0, amplitude_n=4_000.0, frequency_hz=8.0,
+                 sine_start_s=0.3),
+)
+
+#: Every scenario by name: the five, then the hard ones.
+ALL_SCENARIOS: dict[str, Scenario] = {**SCENARIOS, **HARD_SCENARIOS}
+
+
 def get_scenario(name: str) -> Scenario:
     """The scenario called ``name`` (InputError naming the known ones otherwise)."""
     try:
-        return SCENARIOS[name]
+        return ALL_SCENARIOS[name]
     except KeyError:
         raise InputError(
-            f"scenario {name!r} is unknown (known: {', '.join(SCENARIOS)})"
+            f"scenario {name!r} is unknown (known: {', '.join(ALL_SCENARIOS)})"
         ) from None

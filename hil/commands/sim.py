@@ -11,15 +11,18 @@ HELP = "run a scenario in the one-process closed loop (fuzzy controller + plant)
 
 
 def _description() -> str:
-    from hil.scenarios import SCENARIOS
+    from hil.scenarios import ALL_SCENARIOS
     from hil.sim.closed_loop import CONTROLLERS
+    from hil.sim.plants import PLANT_VARIANTS
 
     return (
         "Closed loop without a bus: every controller cycle (1 ms at 1000 Hz) the measured\n"
         "clamp force is quantised as its CAN signal (1 N), the VCU request is the scenario's\n"
         "command sampled every 10 ms (1 N), the controller maps the raw force error to the\n"
         "raw voltage (0.01 V) and the plant integrates with that voltage held.\n"
-        f"Scenarios: {', '.join(SCENARIOS)}. Controllers: {', '.join(CONTROLLERS)}.\n"
+        f"Scenarios: {', '.join(ALL_SCENARIOS)}. Controllers: {', '.join(CONTROLLERS)}.\n"
+        f"Plants (--plant, hil/sim/plants.py): {', '.join(PLANT_VARIANTS)}; the metrics use the\n"
+        "true clamp force also when the sensor is noisy.\n"
         "Prints the metrics (hil/sim/metrics.py) as JSON; --json also stores the trajectory,\n"
         "--plot draws the paper's Figs. 7-9 (force, spindle position, motor speed) + voltage.\n"
         "Files are checked before the run (exit 2); an output that cannot be written is one\n"
@@ -28,12 +31,15 @@ def _description() -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from hil.scenarios import SCENARIOS
+    from hil.scenarios import ALL_SCENARIOS
     from hil.sim.closed_loop import CONTROLLERS, DEFAULT_RATE_HZ
+    from hil.sim.plants import NOMINAL, PLANT_VARIANTS
 
     parser.description = _description()
-    parser.add_argument("--scenario", default="paper-fig7", choices=list(SCENARIOS),
+    parser.add_argument("--scenario", default="paper-fig7", choices=list(ALL_SCENARIOS),
                         help="command scenario (default: paper-fig7)")
+    parser.add_argument("--plant", default=NOMINAL, choices=list(PLANT_VARIANTS),
+                        help="plant variant applied to --params (default: nominal)")
     parser.add_argument("--controller", default="fuzzy-fixed", choices=list(CONTROLLERS),
                         help="per-cycle controller (default: fuzzy-fixed, the integer ECU one; "
                         "ecu = the full ECU task with COM, E2E and state machine)")
@@ -48,11 +54,10 @@ def run(args: argparse.Namespace) -> int:
     from hil.commands._progress import Progress
     from hil.outputs import PLOT, OutputWriter, PathCheck
     from hil.scenarios import get_scenario
-    from hil.sim.closed_loop import (make_controller, run_closed_loop, vcu_every_cycles,
-                                     write_trajectory_json)
+    from hil.sim.closed_loop import make_controller, vcu_every_cycles, write_trajectory_json
     from hil.sim.metrics import tracking_metrics
+    from hil.sim.plants import get_variant, run_on_plant
     from plant._numba_cache import COMPILE_NOTICE
-    from plant.corner import BrakeCorner
     from plant.integrator import compiled_code_cached
     from plant.physics import load_checked_params as load_params
 
@@ -60,17 +65,19 @@ def run(args: argparse.Namespace) -> int:
         .output("--plot", args.plot, PLOT).check()
     vcu_every_cycles(args.rate_hz)  # InputError before the run
     scenario = get_scenario(args.scenario)
-    corner = BrakeCorner(load_params(args.params))
+    variant = get_variant(args.plant)
+    base = load_params(args.params)
+    variant.check(base)
     if not compiled_code_cached():
         print(COMPILE_NOTICE, file=sys.stderr, flush=True)
     controller = make_controller(args.controller, args.params)
     with Progress(f"sim {scenario.name}", unit="cycles") as progress:
-        result = run_closed_loop(scenario, controller, corner, rate_hz=args.rate_hz,
-                                 controller_name=args.controller, progress=progress.update)
+        result = run_on_plant(scenario, controller, variant, base, rate_hz=args.rate_hz,
+                              controller_name=args.controller, progress=progress.update)
     metrics = tracking_metrics(result.t_s, result.command_n, result.clamp_force_n,
                                result.voltage_v, scenario.settle_from_s)
     print(json.dumps({"scenario": scenario.name, "controller": args.controller,
-                      "rate_hz": args.rate_hz, **metrics}))
+                      "plant": variant.name, "rate_hz": args.rate_hz, **metrics}))
     outputs = OutputWriter()
     outputs.file("--json", args.json, lambda tmp: write_trajectory_json(result, metrics, tmp))
     if args.plot:

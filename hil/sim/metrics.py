@@ -19,6 +19,13 @@ Definitions (each function's docstring repeats its own):
 * ``steady_state_error_n``: mean of r - F over the last 10 % of the run, N
   (positive: the force stays below the command).
 * ``max_abs_voltage_v``: largest |voltage command| of the run, V.
+
+One more, reported by ``emb-hil compare`` (not in ``tracking_metrics``):
+
+* ``hold_ripple_v``: the voltage ripple at hold, V peak to peak: for every hold (a run
+  of samples with the same command r > 0 lasting at least ``HOLD_WINDOW_S``), max - min
+  of the voltage commands of the cycles in its final ``HOLD_WINDOW_S`` (100 ms); the
+  largest over the holds; None when the run has no such hold.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import numpy as np
 
 SETTLING_BAND = 0.02
 STEADY_STATE_FRACTION = 0.10
+HOLD_WINDOW_S = 0.100
 
 
 def iae_n_s(t_s: np.ndarray, command_n: np.ndarray, force_n: np.ndarray) -> float:
@@ -88,6 +96,30 @@ def steady_state_error_n(command_n: np.ndarray, force_n: np.ndarray) -> float:
 def max_abs_voltage_v(voltage_v: np.ndarray) -> float:
     """Largest |voltage command| of the run, V."""
     return float(np.max(np.abs(voltage_v))) if len(voltage_v) else 0.0
+
+
+def hold_ripple_v(t_s: np.ndarray, command_n: np.ndarray, voltage_v: np.ndarray,
+                  window_s: float = HOLD_WINDOW_S) -> float | None:
+    """Largest peak-to-peak voltage (V) over the final ``window_s`` (s) of a hold.
+
+    A hold: a maximal run of samples k with command_n[k] equal and > 0 spanning at least
+    ``window_s``; its final window holds the cycles k with t_last - window_s < t_k <=
+    t_last (voltage_v[k] is the command of cycle k, held over [t_k, t_k + T); the last
+    sample of a run has no cycle). None when no hold spans the window."""
+    n_cycles = len(voltage_v)
+    best: float | None = None
+    start = 0
+    for k in range(1, len(command_n) + 1):
+        if k < len(command_n) and command_n[k] == command_n[start]:
+            continue
+        last = min(k - 1, n_cycles - 1)
+        if command_n[start] > 0.0 and t_s[last] - t_s[start] >= window_s - 1e-12:
+            window = (t_s > t_s[last] - window_s + 1e-12) & (np.arange(len(t_s)) <= last)
+            volts = voltage_v[window[:n_cycles]]
+            ripple = float(np.max(volts) - np.min(volts))
+            best = ripple if best is None else max(best, ripple)
+        start = k
+    return best
 
 
 def tracking_metrics(t_s: np.ndarray, command_n: np.ndarray, force_n: np.ndarray,
