@@ -36,11 +36,18 @@ def _fuzzy_rate(tables_path: Path | None):  # noqa: ANN202 - FixedFuzzyRateContr
     return FixedFuzzyRateController(table_controller=FixedFuzzyController.load(tables_path))
 
 
+def _fuzzy_pi(_tables_path: Path | None):  # noqa: ANN202 - FixedFuzzyPiController
+    from firmware_model.fuzzy_pi import FixedFuzzyPiController
+
+    return FixedFuzzyPiController.load()
+
+
 #: controller name -> factory(tables_path) of the integer ECU controller
 ECU_CONTROLLERS: dict[str, Callable[[Path | None], object]] = {
     "fuzzy": _fuzzy,
     "pi": _pi,
     "fuzzy-rate": _fuzzy_rate,
+    "fuzzy-pi": _fuzzy_pi,  # two-input fuzzy PI, its own 2-D table (firmware_model.fuzzy_pi)
 }
 #: the controllers the C firmware implements
 C_ECU_CONTROLLERS = frozenset({"fuzzy"})

@@ -39,6 +39,8 @@ from firmware_model.fixedpoint import INT32_MAX, INT32_MIN, saturate
 from firmware_model.fuzzy_design import load_design
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.fuzzy_float import FloatFuzzyController
+from firmware_model.fuzzy_pi import FixedFuzzyPiController
+from firmware_model.fuzzy_pi_float import FloatFuzzyPiController
 from firmware_model.fuzzy_rate import FixedFuzzyRateController, FloatFuzzyRateController
 from firmware_model.pi_control import FixedPiController, FloatPiController
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
@@ -107,10 +109,11 @@ def _full_ecu(params_path: str | None = None, impl: str = "python",
 #: (``-fixed``): the paper's fuzzy map (``fuzzy-``, firmware_model.fuzzy_fixed), the PI
 #: with clamping anti-windup (``pi-``, firmware_model.pi_control) and the fuzzy map on
 #: the predicted error plus a band-limited integral (``fuzzy-rate-``,
-#: firmware_model.fuzzy_rate); and the full ECU task (corner COM, VCU
+#: firmware_model.fuzzy_rate), the two-input fuzzy PI on the error and its integral
+#: (``fuzzy-pi-``, firmware_model.fuzzy_pi); and the full ECU task (corner COM, VCU
 #: packer, E2E, state machine and the integer controller: hil.sim.loop_adapter), as the
-#: Python model (``ecu``, ``ecu-pi``, ``ecu-fuzzy-rate``) or as the C firmware (``ecu-c``,
-#: firmware_model.ecu_c, the table controller only).
+#: Python model (``ecu``, ``ecu-pi``, ``ecu-fuzzy-rate``, ``ecu-fuzzy-pi``) or as the C
+#: firmware (``ecu-c``, firmware_model.ecu_c, the table controller only).
 #: Each factory takes the plant parameter file of the run (None: the packaged one):
 #: the full ECU calibrates its stiffness check to it, the bare controllers ignore it.
 CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
@@ -120,9 +123,12 @@ CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
     "pi-fixed": lambda _params: ForceErrorCycle(FixedPiController()),
     "fuzzy-rate-float": lambda _params: ForceErrorCycle(FloatFuzzyRateController()),
     "fuzzy-rate-fixed": lambda _params: ForceErrorCycle(FixedFuzzyRateController()),
+    "fuzzy-pi-float": lambda _params: ForceErrorCycle(FloatFuzzyPiController()),
+    "fuzzy-pi-fixed": lambda _params: ForceErrorCycle(FixedFuzzyPiController.load()),
     "ecu": _full_ecu,
     "ecu-pi": lambda params: _full_ecu(params, controller="pi"),
     "ecu-fuzzy-rate": lambda params: _full_ecu(params, controller="fuzzy-rate"),
+    "ecu-fuzzy-pi": lambda params: _full_ecu(params, controller="fuzzy-pi"),
     "ecu-c": lambda params: _full_ecu(params, "c"),
 }
 
