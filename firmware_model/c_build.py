@@ -51,8 +51,14 @@ typedef struct {
     uint32_t stiffness_tolerance_rel_log2; uint32_t stiffness_fault_checks;
 } ecu_config_t;
 
+typedef struct { uint16_t kp_num; uint8_t kp_shift; uint16_t ki_num; uint8_t acc_frac; } pi_gains_t;
+typedef struct { int32_t integ_acc; } pi_state_t;
+typedef struct { uint8_t rate_shift; uint16_t band_n; uint8_t ki_shift; uint8_t acc_frac; } fuzzy_rate_design_t;
+typedef struct { int32_t integ_acc; int32_t prev_error_raw; uint8_t have_prev; } fuzzy_rate_state_t;
+
 typedef struct {
     ecu_config_t config; const fuzzy_table_t *fuzzy; const stiffness_table_t *stiffness;
+    uint8_t controller; pi_gains_t pi; fuzzy_rate_design_t fuzzy_rate;
 } ecu_params_t;
 
 typedef struct {
@@ -85,6 +91,7 @@ typedef struct {
     int32_t request_last_valid_raw; int32_t request_in_use_raw; uint8_t request_qualified;
     uint32_t request_valid_run; uint32_t request_needed_run; uint32_t degraded_cycles;
     int16_t voltage_raw; uint8_t drive_enable; uint32_t saturation_count;
+    pi_state_t pi; fuzzy_rate_state_t fuzzy_rate;
     ...;
 } ecu_state_t;
 
@@ -102,6 +109,10 @@ typedef struct {
 #define ECU_ERR_CONFIG -2
 #define ECU_ERR_FUZZY -3
 #define ECU_ERR_STIFFNESS -4
+#define ECU_ERR_CONTROLLER -5
+#define ECU_CONTROLLER_FUZZY 0
+#define ECU_CONTROLLER_PI 1
+#define ECU_CONTROLLER_FUZZY_RATE 2
 
 extern const ecu_params_t ECU_DEFAULT_PARAMS;
 int ecu_config_check(const ecu_config_t *config);
@@ -117,12 +128,22 @@ int32_t fuzzy_step(const fuzzy_table_t *t, int32_t force_error_raw);
 int stiffness_table_check(const stiffness_table_t *t);
 int32_t stiffness_force_raw(const stiffness_table_t *t, int32_t spindle_raw);
 uint8_t e2e_p02_crc(const uint8_t *data, uint8_t length_bytes, const uint8_t *data_id_list);
+int pi_gains_check(const pi_gains_t *g);
+void pi_reset(pi_state_t *s);
+int32_t pi_step(const pi_gains_t *g, pi_state_t *s, int32_t force_error_raw, int32_t request_raw);
+int fuzzy_rate_design_check(const fuzzy_rate_design_t *d);
+void fuzzy_rate_reset(fuzzy_rate_state_t *s);
+int32_t fuzzy_rate_step(const fuzzy_rate_design_t *d, const fuzzy_table_t *t, fuzzy_rate_state_t *s,
+                        int32_t force_error_raw, int32_t request_raw);
 
 /* binding-only loops (defined in the module's preamble, not in the firmware) */
 const ecu_params_t *ecu_c_default_params(void);
 const char *ecu_c_sources_sha256(void);
 void ecu_c_fuzzy_steps(const fuzzy_table_t *t, const int32_t *in, int32_t *out, size_t n);
 void ecu_c_stiffness_lookups(const stiffness_table_t *t, const int32_t *in, int32_t *out, size_t n);
+void ecu_c_controller_steps(const ecu_params_t *p, ecu_state_t *s, const int32_t *error,
+                            const int32_t *request, const uint8_t *reset, int32_t *out,
+                            int32_t *integ_acc, size_t n);
 void ecu_c_run_cycles(ecu_state_t *s, const can_frame_t *rx, const uint32_t *n_rx, size_t cycles,
                       can_frame_t *tx, uint32_t *n_tx);
 """
@@ -149,6 +170,35 @@ void ecu_c_stiffness_lookups(const stiffness_table_t *t, const int32_t *in, int3
     size_t i;
     for (i = 0; i < n; ++i) {
         out[i] = stiffness_force_raw(t, in[i]);
+    }
+}
+
+/* n steps of the controller p->controller selects, on the controller state held in s
+   (its pi / fuzzy_rate member): step i resets the controller first when reset[i] != 0, then
+   maps (error[i], request[i]) to out[i]; integ_acc[i] is the integral after it (0 for the
+   table law, which has none) */
+void ecu_c_controller_steps(const ecu_params_t *p, ecu_state_t *s, const int32_t *error,
+                            const int32_t *request, const uint8_t *reset, int32_t *out,
+                            int32_t *integ_acc, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        if (p->controller == ECU_CONTROLLER_PI) {
+            if (reset[i] != 0u) {
+                pi_reset(&s->pi);
+            }
+            out[i] = pi_step(&p->pi, &s->pi, error[i], request[i]);
+            integ_acc[i] = s->pi.integ_acc;
+        } else if (p->controller == ECU_CONTROLLER_FUZZY_RATE) {
+            if (reset[i] != 0u) {
+                fuzzy_rate_reset(&s->fuzzy_rate);
+            }
+            out[i] = fuzzy_rate_step(&p->fuzzy_rate, p->fuzzy, &s->fuzzy_rate, error[i], request[i]);
+            integ_acc[i] = s->fuzzy_rate.integ_acc;
+        } else {
+            out[i] = fuzzy_step(p->fuzzy, error[i]);
+            integ_acc[i] = 0;
+        }
     }
 }
 

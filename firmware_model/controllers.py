@@ -4,7 +4,7 @@ Each factory takes the fuzzy table path of the run (None: the packaged table; th
 controllers built on the paper's map use it) and returns a fresh controller speaking
 the raw protocol of :class:`firmware_model.ecu.RawController`. ``fuzzy`` is the
 paper's single-input table law and the ECU's default; the C firmware
-(:mod:`firmware_model.ecu_c`) runs that one only (:data:`C_ECU_CONTROLLERS`).
+(:mod:`firmware_model.ecu_c`) runs those in :data:`C_ECU_CONTROLLERS`.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ ECU_CONTROLLERS: dict[str, Callable[[Path | None], object]] = {
     "fuzzy-pi": _fuzzy_pi,  # two-input fuzzy PI, its own 2-D table (firmware_model.fuzzy_pi)
 }
 #: the controllers the C firmware implements
-C_ECU_CONTROLLERS = frozenset({"fuzzy"})
+C_ECU_CONTROLLERS = frozenset({"fuzzy", "pi", "fuzzy-rate"})
 
 
 def check_controller(name: str, ecu_impl: str = "python", flag: str = "--controller") -> None:
@@ -59,8 +59,8 @@ def check_controller(name: str, ecu_impl: str = "python", flag: str = "--control
         raise InputError(f"{flag} {name!r}: unknown ECU controller "
                          f"(known: {', '.join(ECU_CONTROLLERS)})")
     if ecu_impl == "c" and name not in C_ECU_CONTROLLERS:
-        raise InputError(f"{flag} {name}: the C ECU runs the table controller only "
-                         f"({', '.join(sorted(C_ECU_CONTROLLERS))}); use --ecu python")
+        raise InputError(f"{flag} {name}: not in the C ECU, which runs "
+                         f"{', '.join(sorted(C_ECU_CONTROLLERS))}; use --ecu python")
 
 
 def make_ecu_controller(name: str, tables_path: Path | None = None):  # noqa: ANN201

@@ -2,15 +2,20 @@
 
 :class:`CEcuTask` runs ``ecu_step`` of the C99 firmware through the cffi module
 ``firmware_model._ecu_c`` (built at install, :mod:`firmware_model.c_build`). It is a
-drop-in for ``EcuTask`` with the table controller (:class:`FixedFuzzyController`):
-the same constructor arguments, ``step`` / ``reset``, and the attributes the harness
-reads (``cycle``, ``state``, ``force_raw``, ``voltage_raw``, ``drive_enable``, ``rx``,
-the monitor counters ...), all read from the C state. ``copy.deepcopy`` copies the C
-state (a memcpy); tables and calibration are shared, they are never written.
+drop-in for ``EcuTask`` with any of the integer controllers the C firmware implements
+(:data:`C_CONTROLLER_KINDS`: the table law :class:`FixedFuzzyController`,
+:class:`FixedPiController`, :class:`FixedFuzzyRateController`): the same constructor
+arguments, ``step`` / ``reset``, and the attributes the harness reads (``cycle``,
+``state``, ``force_raw``, ``voltage_raw``, ``drive_enable``, ``rx``, the monitor
+counters ...), all read from the C state. ``copy.deepcopy`` copies the C state (a
+memcpy, the controller's state included); tables and calibration are shared, they are
+never written.
 
-The controller's table and the stiffness table are copied into memory the C side
-reads; the C code checks them as the Python loaders do (``InputError`` otherwise).
-Only the default DBC's contract is supported: the frame layouts are compiled in.
+The controller's constants (its gains, its table) and the stiffness table are copied
+into memory the C side reads; the C code checks them as the Python classes and loaders
+do (``InputError`` otherwise). The controller's state lives in the C state
+(:attr:`CEcuTask.controller_state`): the Python controller object passed in is never
+stepped. Only the default DBC's contract is supported: the frame layouts are compiled in.
 
 Differences that cannot show in a run: counters the Python model lets grow without
 bound (``saturation_count``, ``degraded_cycles``, the COM totals) saturate at
@@ -20,6 +25,7 @@ bound (``saturation_count``, ``degraded_cycles``, the COM totals) saturate at
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 from collections.abc import Sequence
 from typing import Any
@@ -40,7 +46,9 @@ from firmware_model.ecu_config import EcuConfig
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.fuzzy_rate import FixedFuzzyRateController
 from firmware_model.fuzzy_tables import FuzzyTable
+from firmware_model.pi_control import FixedPiController
 from firmware_model.stiffness_table import StiffnessTable, default_table
 
 try:
@@ -52,7 +60,19 @@ except ImportError as _err:  # no compiler at install, or a broken build
 else:
     _IMPORT_ERROR = None
 
-__all__ = ["CEcuTask", "c_ecu_unavailable", "NOT_BUILT", "STALE"]
+__all__ = ["CEcuTask", "c_ecu_unavailable", "c_controller_params", "python_controller_state",
+           "C_CONTROLLER_KINDS", "NOT_BUILT", "STALE"]
+
+#: the controller classes the C firmware implements -> ecu.h ECU_CONTROLLER_* (exact
+#: classes: a subclass may change the law the C code would not follow)
+C_CONTROLLER_KINDS: dict[type, int] = {
+    FixedFuzzyController: 0,  # ECU_CONTROLLER_FUZZY
+    FixedPiController: 1,  # ECU_CONTROLLER_PI
+    FixedFuzzyRateController: 2,  # ECU_CONTROLLER_FUZZY_RATE
+}
+#: per controller kind, the Python controller's state attributes = the C state's fields
+_CONTROLLER_STATE = {0: ("", ()), 1: ("pi", ("integ_acc",)),
+                     2: ("fuzzy_rate", ("integ_acc", "prev_error_raw", "have_prev"))}
 
 NOT_BUILT = ("the C ECU is not built: no C compiler at install "
              "(reinstall with a C compiler: pip install -e .)")
@@ -85,6 +105,7 @@ _INIT_ERRORS = {
     -2: "the calibration is outside the C ECU's ranges",
     -3: "the fuzzy table fails the C ECU's checks",
     -4: "the stiffness table fails the C ECU's checks",
+    -5: "the controller's constants fail the C ECU's checks",
 }
 
 
@@ -151,13 +172,56 @@ def c_stiffness_table(table: StiffnessTable) -> tuple[Any, Any]:
     return t, values
 
 
+def _controller_kind(controller: object) -> int:
+    """The ECU_CONTROLLER_* of ``controller`` (InputError for one the C ECU lacks)."""
+    kind = C_CONTROLLER_KINDS.get(type(controller))
+    if kind == 2 and type(controller.map) is not FixedFuzzyController:  # type: ignore[attr-defined]
+        kind = None
+    if kind is None:
+        raise InputError(f"CEcuTask runs the table controller, the PI and fuzzy-rate only "
+                         f"({', '.join(c.__name__ for c in C_CONTROLLER_KINDS)}), "
+                         f"not {type(controller).__name__}")
+    return kind
+
+
+def _set_fields(struct: Any, constants: object, what: str) -> None:
+    for f in dataclasses.fields(constants):  # type: ignore[arg-type]
+        try:
+            setattr(struct, f.name, getattr(constants, f.name))
+        except OverflowError:
+            raise InputError(f"{what}.{f.name} = {getattr(constants, f.name)} does not fit the "
+                             "C ECU's field") from None
+
+
+def c_controller_params(controller: object, params: Any) -> FuzzyTable | None:
+    """Write ``controller``'s kind and constants into the ``ecu_params_t`` ``params``; the
+    fuzzy table it runs on (None for the PI, which has none)."""
+    kind = _controller_kind(controller)
+    params.controller = kind
+    if kind == 1:
+        _set_fields(params.pi, controller.gains, "PiGains")  # type: ignore[attr-defined]
+        return None
+    if kind == 2:
+        _set_fields(params.fuzzy_rate, controller.design, "RateBandDesign")  # type: ignore[attr-defined]
+        return controller.map.table  # type: ignore[attr-defined]
+    return controller.table  # type: ignore[attr-defined]
+
+
+def python_controller_state(controller: object) -> dict[str, int]:
+    """The state of a Python controller the C ECU implements, as
+    :attr:`CEcuTask.controller_state` names it (to compare the two)."""
+    _member, names = _CONTROLLER_STATE[_controller_kind(controller)]
+    return {name: int(getattr(controller, name)) for name in names}
+
+
 class _Params:
     """``ecu_params_t`` and the memory it points to (read-only after construction)."""
 
-    def __init__(self, table: FuzzyTable, stiffness: StiffnessTable, config: EcuConfig) -> None:
-        self.fuzzy, self._fuzzy_values = c_fuzzy_table(table)
-        self.stiffness, self._stiffness_values = c_stiffness_table(stiffness)
+    def __init__(self, controller: object, stiffness: StiffnessTable, config: EcuConfig) -> None:
         self.params = _ffi.new("ecu_params_t *")
+        table = c_controller_params(controller, self.params)
+        self.fuzzy, self._fuzzy_values = c_fuzzy_table(table) if table is not None else (_ffi.NULL, None)
+        self.stiffness, self._stiffness_values = c_stiffness_table(stiffness)
         for field in config.__dataclass_fields__:
             try:
                 setattr(self.params.config, field, getattr(config, field))
@@ -173,7 +237,7 @@ class CEcuTask:
 
     def __init__(
         self,
-        controller: FixedFuzzyController | None = None,
+        controller: FixedFuzzyController | FixedPiController | FixedFuzzyRateController | None = None,
         config: EcuConfig | None = None,
         contract: Contract | None = None,
         stiffness: StiffnessTable | None = None,
@@ -181,8 +245,7 @@ class CEcuTask:
         _require_lib()
         if controller is None:
             controller = FixedFuzzyController.load()
-        if not isinstance(getattr(controller, "table", None), FuzzyTable):
-            raise InputError("CEcuTask runs the table controller only (a FixedFuzzyController)")
+        _controller_kind(controller)  # InputError before any other work
         default_contract = load_contract()
         if contract is not None and contract.frames != default_contract.frames:
             raise InputError(f"{contract.path}: the C ECU is compiled for the default contract "
@@ -192,7 +255,7 @@ class CEcuTask:
         self.stiffness = stiffness if stiffness is not None else default_table()
         self.contract = contract if contract is not None else default_contract
         self.contract.require()
-        self._params = _Params(controller.table, self.stiffness, self.config)
+        self._params = _Params(controller, self.stiffness, self.config)
         self._s = _ffi.new("ecu_state_t *")
         self._tx = _ffi.new("can_frame_t[]", _lib.ECU_MAX_TX_FRAMES)
         self._n_tx = _ffi.new("size_t *")
@@ -265,6 +328,16 @@ class CEcuTask:
     @property
     def cycle(self) -> int:
         return int(self._s.cycle)
+
+    @property
+    def controller_state(self) -> dict[str, int]:
+        """The C controller's state under the Python controller's attribute names
+        (``integ_acc`` ...; empty for the table law, which has none)."""
+        member, names = _CONTROLLER_STATE[self._params.params.controller]
+        if not member:
+            return {}
+        state = getattr(self._s, member)
+        return {name: int(getattr(state, name)) for name in names}
 
     @property
     def state(self) -> EcuState:

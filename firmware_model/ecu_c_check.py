@@ -10,8 +10,10 @@ IDs, out-of-range values, driver status reports, a stuck force sensor, random
 payloads, request changes and power-on resets.
 
 :func:`compare_episodes` steps :class:`~firmware_model.ecu.EcuTask` and
-:class:`~firmware_model.ecu_c.CEcuTask` with identical inputs and compares, every
-cycle, the transmitted frames and the state (:func:`state_differences`);
+:class:`~firmware_model.ecu_c.CEcuTask` with identical inputs and one of the controllers
+the C firmware implements (default the table law) and compares, every cycle, the
+transmitted frames and the state (:func:`state_differences`, the controller's state
+included);
 :func:`compare_random` does that for ``cycles`` cycles of seeded random episodes
 (the benchmark's 10^6-cycle run; the test suite runs a few thousand).
 """
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 import random
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from firmware_model.com import TxChannel
 from firmware_model.com_contract import (
@@ -29,10 +31,11 @@ from firmware_model.com_contract import (
     VCU_BRAKE_REQUEST,
     Contract,
     DriverStatus,
+    EcuState,
     load_contract,
 )
-from firmware_model.ecu import EcuTask
-from firmware_model.ecu_c import CEcuTask
+from firmware_model.ecu import EcuTask, RawController
+from firmware_model.ecu_c import CEcuTask, python_controller_state
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
@@ -226,6 +229,11 @@ def state_differences(py: EcuTask, c: CEcuTask) -> list[str]:
     diffs = [n for n in names if getattr(py, n) != getattr(c, n)]
     if py.actuator_lost() != c.actuator_lost():
         diffs.append("actuator_lost()")
+    # the controller's state: both tasks reset it on READY -> ACTIVE, the only way into
+    # the running states; outside them the Python task keeps it over a power-on reset
+    if py.state in (EcuState.ACTIVE, EcuState.DEGRADED) and (
+            python_controller_state(py.controller) != c.controller_state):
+        diffs.append("controller_state")
     if py.status_signals() != c.status_signals():
         diffs.append("status_signals()")
     if py.rx.keys() != c.rx.keys():
@@ -248,14 +256,18 @@ class Comparison:
     frames_out: int = 0
     mismatches: int = 0  # cycles in which outputs or state differ
     first: str | None = None  # the first mismatch, described
+    running_cycles: int = 0  # cycles the controller ran (ACTIVE or DEGRADED)
+    voltages: set[int] = field(default_factory=set)  # the distinct voltage raw commanded
 
 
 def compare_episodes(episodes: Sequence[Episode], *, seed: int = 0, config: EcuConfig | None = None,
                      stiffness: StiffnessTable | None = None,
-                     controller: FixedFuzzyController | None = None,
+                     controller: RawController | None = None,
                      check_state_every: int = 1) -> Comparison:
     """Step both tasks through ``episodes`` (traffic seeded with ``seed``) and compare
-    their outputs every cycle and their state every ``check_state_every`` cycles."""
+    their outputs every cycle and their state every ``check_state_every`` cycles.
+    ``controller``: one the C ECU implements (default the packaged table law); the Python
+    task steps it, the C task copies its constants."""
     contract = load_contract()
     stiffness = stiffness if stiffness is not None else default_table()
     controller = controller if controller is not None else FixedFuzzyController.load()
@@ -273,6 +285,9 @@ def compare_episodes(episodes: Sequence[Episode], *, seed: int = 0, config: EcuC
             result.cycles += 1
             result.frames_in += len(frames)
             result.frames_out += len(out_py)
+            if py.state in (EcuState.ACTIVE, EcuState.DEGRADED):
+                result.running_cycles += 1
+                result.voltages.add(py.voltage_raw)
             diffs = [] if out_py == out_c else ["tx frames"]
             if result.cycles % check_state_every == 0:
                 diffs += state_differences(py, c)
@@ -294,8 +309,10 @@ def random_traffic(cycles: int, seed: int) -> list[list[CanFrame]]:
     return [frames for episode in episodes for frames, _reset in traffic.cycles(episode)]
 
 
-def compare_random(cycles: int, seed: int, check_state_every: int = 1) -> int:
-    """Mismatching cycles of ``cycles`` cycles of seeded random traffic (0: bit-exact)."""
+def compare_random(cycles: int, seed: int, check_state_every: int = 1,
+                   controller: RawController | None = None) -> int:
+    """Mismatching cycles of ``cycles`` cycles of seeded random traffic (0: bit-exact),
+    with ``controller`` (default the table law; see :func:`compare_episodes`)."""
     rng = random.Random(seed)
     return compare_episodes(random_episodes(rng, cycles), seed=rng.getrandbits(32),
-                            check_state_every=check_state_every).mismatches
+                            controller=controller, check_state_every=check_state_every).mismatches

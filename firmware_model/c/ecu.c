@@ -86,8 +86,19 @@ int ecu_init(ecu_state_t *s, const ecu_params_t *p)
     if (ecu_config_check(cfg) != ECU_OK) {
         return ECU_ERR_CONFIG;
     }
-    if (fuzzy_table_check(p->fuzzy) != 0) {
-        return ECU_ERR_FUZZY;
+    if (p->controller == ECU_CONTROLLER_PI) {
+        if (pi_gains_check(&p->pi) != 0) {
+            return ECU_ERR_CONTROLLER;
+        }
+    } else if (p->controller == ECU_CONTROLLER_FUZZY || p->controller == ECU_CONTROLLER_FUZZY_RATE) {
+        if (p->controller == ECU_CONTROLLER_FUZZY_RATE && fuzzy_rate_design_check(&p->fuzzy_rate) != 0) {
+            return ECU_ERR_CONTROLLER;
+        }
+        if (fuzzy_table_check(p->fuzzy) != 0) {
+            return ECU_ERR_FUZZY;
+        }
+    } else {
+        return ECU_ERR_CONTROLLER;
     }
     if (stiffness_table_check(p->stiffness) != 0) {
         return ECU_ERR_STIFFNESS;
@@ -131,6 +142,8 @@ int ecu_init(ecu_state_t *s, const ecu_params_t *p)
     s->voltage_raw = 0;
     s->drive_enable = 0u;
     s->saturation_count = 0u;
+    pi_reset(&s->pi);
+    fuzzy_rate_reset(&s->fuzzy_rate);
     return ECU_OK;
 }
 
@@ -315,7 +328,9 @@ static void transition(ecu_state_t *s)
         state = ECU_STATE_READY;  /* 3 */
     }
     if (state == ECU_STATE_READY && s->request_qualified != 0u) {
-        state = ECU_STATE_ACTIVE;  /* 4; the table controller has no state to reset */
+        state = ECU_STATE_ACTIVE;  /* 4; the controller's reset() */
+        pi_reset(&s->pi);
+        fuzzy_rate_reset(&s->fuzzy_rate);
     }
     if (state == ECU_STATE_ACTIVE && s->request_qualified == 0u) {
         state = ECU_STATE_DEGRADED;  /* 5 */
@@ -325,6 +340,19 @@ static void transition(ecu_state_t *s)
         state = ECU_STATE_ACTIVE;  /* 6 */
     }
     s->state = state;
+}
+
+/* controller_step of ecu.py: the request-taking controllers get the request too */
+static int32_t controller_step(ecu_state_t *s, int32_t force_error_raw, int32_t request_raw)
+{
+    const ecu_params_t *p = s->params;
+    if (p->controller == ECU_CONTROLLER_PI) {
+        return pi_step(&p->pi, &s->pi, force_error_raw, request_raw);
+    }
+    if (p->controller == ECU_CONTROLLER_FUZZY_RATE) {
+        return fuzzy_rate_step(&p->fuzzy_rate, p->fuzzy, &s->fuzzy_rate, force_error_raw, request_raw);
+    }
+    return fuzzy_step(p->fuzzy, force_error_raw);
 }
 
 static void control(ecu_state_t *s)
@@ -347,7 +375,7 @@ static void control(ecu_state_t *s)
         s->drive_enable = 0u;
         return;
     }
-    voltage_raw = fuzzy_step(s->params->fuzzy, s->request_in_use_raw - s->force_raw);
+    voltage_raw = controller_step(s, s->request_in_use_raw - s->force_raw, s->request_in_use_raw);
     if (voltage_raw > ECU_GEN_VOLTAGE_VALID_MAX_RAW || voltage_raw < ECU_GEN_VOLTAGE_VALID_MIN_RAW) {
         voltage_raw = (voltage_raw > 0) ? ECU_GEN_VOLTAGE_VALID_MAX_RAW : ECU_GEN_VOLTAGE_VALID_MIN_RAW;
         s->saturation_count = com_count_up(s->saturation_count);

@@ -19,6 +19,8 @@
 #include "ecu_io.h"
 #include "fault_recovery.h"
 #include "fuzzy_fixed.h"
+#include "fuzzy_rate.h"
+#include "pi_control.h"
 #include "stiffness.h"
 
 /* One classic CAN data frame: identifier, length (bytes, 0..8), payload. */
@@ -50,10 +52,18 @@ typedef struct {
     uint32_t stiffness_fault_checks;
 } ecu_config_t;
 
+/* The controller the task runs (ecu_params_t.controller; firmware_model/controllers.py) */
+#define ECU_CONTROLLER_FUZZY 0u       /* the paper's table law, FixedFuzzyController */
+#define ECU_CONTROLLER_PI 1u          /* FixedPiController: pi_control.h */
+#define ECU_CONTROLLER_FUZZY_RATE 2u  /* FixedFuzzyRateController: fuzzy_rate.h */
+
 typedef struct {
     ecu_config_t config;
-    const fuzzy_table_t *fuzzy;          /* the controller's table */
+    const fuzzy_table_t *fuzzy;          /* the table of FUZZY and FUZZY_RATE (unused by PI) */
     const stiffness_table_t *stiffness;  /* the stiffness check's curve */
+    uint8_t controller;                  /* ECU_CONTROLLER_* */
+    pi_gains_t pi;                       /* the constants of ECU_CONTROLLER_PI */
+    fuzzy_rate_design_t fuzzy_rate;      /* the constants of ECU_CONTROLLER_FUZZY_RATE */
 } ecu_params_t;
 
 /* EcuState (Status_EcuState) */
@@ -96,6 +106,7 @@ typedef struct {
 #define ECU_ERR_CONFIG (-2)
 #define ECU_ERR_FUZZY (-3)
 #define ECU_ERR_STIFFNESS (-4)
+#define ECU_ERR_CONTROLLER (-5)  /* unknown controller kind, or its constants fail the check */
 
 /* Everything the task holds (plain data: a copy by memcpy is a clone). */
 typedef struct {
@@ -131,15 +142,21 @@ typedef struct {
     int16_t voltage_raw;              /* last commanded voltage, 0.01 V */
     uint8_t drive_enable;
     uint32_t saturation_count;
+    pi_state_t pi;                    /* ECU_CONTROLLER_PI's state (reset on READY -> ACTIVE) */
+    fuzzy_rate_state_t fuzzy_rate;    /* ECU_CONTROLLER_FUZZY_RATE's state (same) */
 } ecu_state_t;
 
-/* The packaged tables and EcuConfig() (ecu_generated.c). */
+/* The packaged tables, EcuConfig() and the table controller; the PI and fuzzy-rate
+ * constants are PiGains() and RateBandDesign() (ecu_generated.c). */
 extern const ecu_params_t ECU_DEFAULT_PARAMS;
 
 /* 0 when the calibration is valid (EcuConfig's checks), else ECU_ERR_CONFIG. */
 int ecu_config_check(const ecu_config_t *config);
 
-/* Power-on reset (EcuTask.reset); ECU_OK, or ECU_ERR_* for invalid params (s unchanged). */
+/* Power-on reset (EcuTask.reset); ECU_OK, or ECU_ERR_* for invalid params (s unchanged).
+ * The controller state is zeroed too: EcuTask.reset leaves its controller's, but the
+ * controller steps only in ACTIVE and DEGRADED, reached through READY -> ACTIVE, which
+ * resets it first (so no run can tell the difference). */
 int ecu_init(ecu_state_t *s, const ecu_params_t *p);
 
 /* One 1 ms task cycle: rx[0..n_rx) are the frames that arrived since the previous cycle,

@@ -113,7 +113,7 @@ def _full_ecu(params_path: str | None = None, impl: str = "python",
 #: (``fuzzy-pi-``, firmware_model.fuzzy_pi); and the full ECU task (corner COM, VCU
 #: packer, E2E, state machine and the integer controller: hil.sim.loop_adapter), as the
 #: Python model (``ecu``, ``ecu-pi``, ``ecu-fuzzy-rate``, ``ecu-fuzzy-pi``) or as the C
-#: firmware (``ecu-c``, firmware_model.ecu_c, the table controller only).
+#: firmware (``ecu-c``, firmware_model.ecu_c, with the default table controller).
 #: Each factory takes the plant parameter file of the run (None: the packaged one):
 #: the full ECU calibrates its stiffness check to it, the bare controllers ignore it.
 CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {

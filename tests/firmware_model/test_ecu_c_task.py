@@ -26,6 +26,8 @@ from firmware_model.ecu_c import NOT_BUILT, CEcuTask, c_ecu_unavailable
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.errors import InputError
 from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.fuzzy_rate import RateBandDesign
+from firmware_model.pi_control import PiGains
 from firmware_model.stiffness_table import StiffnessTable, default_table
 
 pytestmark = pytest.mark.skipif(c_ecu_unavailable() is not None, reason=str(c_ecu_unavailable()))
@@ -71,6 +73,11 @@ def test_default_params_are_the_python_artifacts() -> None:
     stiff = default_table()
     assert [p.stiffness.values[i] for i in range(p.stiffness.n_values)] == list(stiff.values)
     assert (p.stiffness.origin_raw, p.stiffness.spacing_log2) == (stiff.origin_raw, stiff.spacing_log2)
+    # the table law by default; the other controllers' constants are their Python defaults
+    assert p.controller == lib.ECU_CONTROLLER_FUZZY
+    assert {f.name: getattr(p.pi, f.name) for f in dataclasses.fields(PiGains)} == dataclasses.asdict(PiGains())
+    assert ({f.name: getattr(p.fuzzy_rate, f.name) for f in dataclasses.fields(RateBandDesign)}
+            == dataclasses.asdict(RateBandDesign()))
     state = ffi.new("ecu_state_t *")
     assert lib.ecu_init(state, lib.ecu_c_default_params()) == lib.ECU_OK
     assert lib.ecu_init(state, ffi.NULL) == lib.ECU_ERR_NULL

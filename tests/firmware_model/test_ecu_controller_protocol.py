@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_model.controllers import ECU_CONTROLLERS, check_controller, make_ecu_controller
+from firmware_model.controllers import C_ECU_CONTROLLERS, ECU_CONTROLLERS, check_controller, make_ecu_controller
 from firmware_model.ecu import EcuTask, controller_step
 from firmware_model.errors import InputError
 
@@ -70,6 +70,10 @@ def test_registry_builds_every_controller_and_refuses_unknown_and_c_only_mismatc
         assert callable(make_ecu_controller(name).step)
     with pytest.raises(InputError, match="unknown ECU controller"):
         check_controller("bang-bang")
-    with pytest.raises(InputError, match="C ECU runs the table controller only"):
-        check_controller("pi", "c")
-    check_controller("fuzzy", "c")
+    for name in ECU_CONTROLLERS:  # the C ECU runs those C_ECU_CONTROLLERS names, refuses the others
+        if name in C_ECU_CONTROLLERS:
+            check_controller(name, "c")
+        else:
+            with pytest.raises(InputError, match="use --ecu python"):
+                check_controller(name, "c")
+    assert {"fuzzy", "pi", "fuzzy-rate"} <= C_ECU_CONTROLLERS

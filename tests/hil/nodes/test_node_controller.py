@@ -1,5 +1,6 @@
-"""`--controller` for the ECU node: travels to the node processes, builds that law,
-and is refused with the C ECU for any but the table controller (one line, exit 2)."""
+"""`--controller` for the ECU node: travels to the node processes, builds that law (in
+the C ECU too, for the controllers it implements), and is refused with the C ECU for
+any other (one line, exit 2)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import argparse
 
 import pytest
 
-from firmware_model.controllers import DEFAULT_CONTROLLER
+from firmware_model.controllers import C_ECU_CONTROLLERS, DEFAULT_CONTROLLER, ECU_CONTROLLERS
 from firmware_model.errors import InputError
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.pi_control import FixedPiController
@@ -35,14 +36,37 @@ def test_the_ecu_node_builds_the_chosen_controller():
                       FixedPiController)
 
 
-def test_a_non_table_controller_with_the_c_ecu_is_an_input_error():
-    with pytest.raises(InputError, match="C ECU runs the table controller only"):
-        NodeOptions(controller="fuzzy-rate", ecu_impl="c")
+#: registered controllers without a C twin (the C ECU refuses them)
+NOT_IN_C = sorted(set(ECU_CONTROLLERS) - C_ECU_CONTROLLERS)
+needs_one_not_in_c = pytest.mark.skipif(not NOT_IN_C, reason="every ECU controller runs in C")
 
 
+def test_the_c_ecu_node_builds_the_chosen_controller():
+    from firmware_model.ecu_c import c_ecu_unavailable
+    from hil.nodes.ecu import EcuNode
+
+    if c_ecu_unavailable() is not None:
+        pytest.skip(c_ecu_unavailable())
+    for name in ("pi", "fuzzy-rate"):
+        task = EcuNode.create(NodeOptions(controller=name, ecu_impl="c")).task
+        assert type(task).__name__ == "CEcuTask"
+        assert type(task.controller) is type(EcuNode.create(NodeOptions(controller=name)).task.controller)
+        assert set(task.controller_state) >= {"integ_acc"}  # the C state of that law
+
+
+@needs_one_not_in_c
+def test_a_controller_the_c_ecu_lacks_is_an_input_error():
+    for name in NOT_IN_C:
+        with pytest.raises(InputError, match="use --ecu python"):
+            NodeOptions(controller=name, ecu_impl="c")
+    NodeOptions(controller="fuzzy-rate", ecu_impl="c")  # one it implements
+
+
+@needs_one_not_in_c
 def test_emb_hil_run_refuses_it_in_one_line_before_any_work(capsys):
     from hil.cli import main
 
-    assert main(["run", "--ecu", "c", "--controller", "pi"]) == 2
+    name = NOT_IN_C[0]
+    assert main(["run", "--ecu", "c", "--controller", name]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--controller pi" in err[0]
+    assert len(err) == 1 and f"--controller {name}" in err[0]
