@@ -81,6 +81,8 @@ STALE = ("the C ECU is stale: firmware_model/c changed since firmware_model._ecu
 
 #: the C receive channels, in the order of EcuTask.rx (ecu.h ECU_RX_*)
 RX_NAMES = (CORNER_CLAMP_FORCE, CORNER_MOTOR_STATE, VCU_BRAKE_REQUEST)
+#: the C status code -> its E2EStatus (a dict lookup: the harness reads rx every cycle)
+_E2E_STATUS = {int(status): status for status in E2EStatus}
 #: ECU_Status signal name -> field of ecu_io_status_t
 _STATUS_FIELDS = {
     "Status_FltForceE2E": "flt_force_e2e",
@@ -321,9 +323,9 @@ class CEcuTask:
         if ch.has_values:
             layout = self.contract.frame(name)
             values = layout.unpack(_ffi.unpack(ch.values_data, layout.dlc))
-        return RxResult(name, E2EStatus(ch.status), values, ch.frames, bool(ch.e2e_error),
-                        bool(ch.range_error), ch.length_errors, ch.cycles_since_valid,
-                        bool(ch.timed_out), bool(ch.rate_error), ())
+        return RxResult(name, _E2E_STATUS[ch.status], values, ch.frames, ch.e2e_error != 0,
+                        ch.range_error != 0, ch.length_errors, ch.cycles_since_valid,
+                        ch.timed_out != 0, ch.rate_error != 0, ())
 
     @property
     def cycle(self) -> int:
