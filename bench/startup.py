@@ -10,13 +10,17 @@ costs beyond starting the interpreter). Goals: `emb-hil --help` <= 0.3 s and the
 paper-fig7 run <= 2.0 s (medians).
 
 `emb-hil` is the console script beside this interpreter when it is there, else
-``python -m hil.cli``.
+``python -m hil.cli``. The timed commands run without ``PYTHONDONTWRITEBYTECODE``
+(some sandboxes set it): "warm" includes Python's own bytecode cache, as on a user's
+machine; without it every process compiles the project's sources again (about 0.1 s
+each). The figures say whether the variable was set (``bytecode_cache``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -57,11 +61,16 @@ def commands(scenario: str, duration_s: float) -> dict[str, list[str]]:
     }
 
 
+def child_env() -> dict[str, str]:
+    """The timed commands' environment: this one without ``PYTHONDONTWRITEBYTECODE``."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def time_once(argv: list[str]) -> float:
     """Wall seconds of one run of ``argv``; RuntimeError if it fails."""
     t0 = time.perf_counter()
     proc = subprocess.run(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, timeout=TIMEOUT_S)
+                          stderr=subprocess.PIPE, timeout=TIMEOUT_S, env=child_env())
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         last = (proc.stderr.decode(errors="replace").strip().splitlines() or ["?"])[-1]
@@ -80,7 +89,12 @@ def measure(repeat: int = 5, scenario: str = "paper-fig7",
         for name, argv in cmds.items():
             walls[name].append(time_once(argv))
     base = statistics.median(walls["baseline"])
-    figures: dict[str, object] = {"repeat": repeat, "scenario": scenario, "duration_s": duration_s}
+    figures: dict[str, object] = {
+        "repeat": repeat, "scenario": scenario, "duration_s": duration_s,
+        "bytecode_cache": ("written (PYTHONDONTWRITEBYTECODE was set here, removed for the "
+                           "timed commands)" if "PYTHONDONTWRITEBYTECODE" in os.environ
+                           else "written"),
+    }
     for name, w in walls.items():
         med = statistics.median(w)
         entry: dict[str, object] = {"argv": cmds[name], "min_s": min(w), "median_s": med,
@@ -102,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
     except (RuntimeError, subprocess.TimeoutExpired) as err:
         print(f"emb-hil bench startup: {err}", file=sys.stderr)
         return 1
+    print(f"bytecode cache: {figures['bytecode_cache']}")
     for name in ("baseline", "help", "run"):
         f = figures[name]
         assert isinstance(f, dict)
