@@ -317,8 +317,8 @@ def test_ecu_init_checks_the_controller_kind_and_constants() -> None:
     assert lib.ecu_init(state, bad) == lib.ECU_ERR_CONTROLLER
     bad.controller = lib.ECU_CONTROLLER_FUZZY  # the table law without its table
     assert lib.ecu_init(state, bad) == lib.ECU_ERR_FUZZY
-    rate = CEcuTask(FixedFuzzyRateController())._params.params
-    ffi.memmove(bad, rate, ffi.sizeof("ecu_params_t"))
+    rate_task = CEcuTask(FixedFuzzyRateController())  # owns the tables the params point to
+    ffi.memmove(bad, rate_task._params.params, ffi.sizeof("ecu_params_t"))
     assert lib.ecu_init(state, bad) == lib.ECU_OK
     bad.fuzzy_rate.rate_shift = 5
     assert lib.ecu_init(state, bad) == lib.ECU_ERR_CONTROLLER
