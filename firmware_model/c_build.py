@@ -54,7 +54,7 @@ typedef struct {
 typedef struct { uint16_t kp_num; uint8_t kp_shift; uint16_t ki_num; uint8_t acc_frac; } pi_gains_t;
 typedef struct { int32_t integ_acc; } pi_state_t;
 typedef struct { uint8_t rate_shift; uint16_t band_n; uint8_t ki_shift; uint8_t acc_frac; } fuzzy_rate_design_t;
-typedef struct { int32_t integ_acc; int32_t prev_error_raw; uint8_t have_prev; } fuzzy_rate_state_t;
+typedef struct { int32_t integ_acc; int32_t prev_force_raw; uint8_t have_prev; } fuzzy_rate_state_t;
 
 typedef struct {
     ecu_config_t config; const fuzzy_table_t *fuzzy; const stiffness_table_t *stiffness;

@@ -72,7 +72,7 @@ C_CONTROLLER_KINDS: dict[type, int] = {
 }
 #: per controller kind, the Python controller's state attributes = the C state's fields
 _CONTROLLER_STATE = {0: ("", ()), 1: ("pi", ("integ_acc",)),
-                     2: ("fuzzy_rate", ("integ_acc", "prev_error_raw", "have_prev"))}
+                     2: ("fuzzy_rate", ("integ_acc", "prev_force_raw", "have_prev"))}
 
 NOT_BUILT = ("the C ECU is not built: no C compiler at install "
              "(reinstall with a C compiler: pip install -e .)")

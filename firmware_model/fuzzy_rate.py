@@ -1,6 +1,7 @@
 """The paper's fuzzy map on a predicted error, plus a band-limited integral.
 
-    e_p = e_k + tau / T (e_k - e_{k-1})      (tau = 2**rate_shift cycles: 2 ms)
+    e_p = e_k - tau / T (F_k - F_{k-1})      (tau = 2**rate_shift cycles: 2 ms;
+                                              F_k = r_k - e_k, the measured force)
     V_k = fuzzy(e_p) + I_k
     I_{k+1} = I_k + Ki T e_k   only while |e_k| <= band_n, and not while the command is
                                saturated and e_k drives it further (clamping)
@@ -14,11 +15,13 @@ controller family's report):
   7 V (20 kN) to hold, so it settles 130-305 N short. The integral supplies that
   voltage; outside the band (the transient, where the map is at or near 20 V) it is
   frozen, so it cannot wind up during the air gap and the force rise.
-* The map evaluated 2 ms ahead (the error's change over one cycle, doubled) brakes the
-  motor before the force arrives: the rotor's kinetic energy at 20 V equals the spring
-  energy of about 10 kN, so a law on the present error alone overshoots the 10 kN step.
-  The force signal changes by at most a few hundred N per cycle; beyond the map's
-  universe the prediction saturates with it.
+* The map evaluated 2 ms ahead (the measured force's change over one cycle, doubled)
+  brakes the motor before the force arrives: the rotor's kinetic energy at 20 V equals
+  the spring energy of about 10 kN, so a law on the present error alone overshoots the
+  10 kN step. The prediction differentiates the measurement, not the error: a new
+  request (every 10 ms, up to 628 N apart on the 2 Hz sine) is no derivative kick, no
+  one-cycle voltage spike. The force signal changes by at most a few hundred N per
+  cycle; beyond the map's universe the prediction saturates with it.
 
 Integer path (:mod:`firmware_model.fixedpoint` notation; rounding half away from zero,
 overflow saturates). ``A`` = acc_frac (10), ``K`` = ki_shift (7), ``R`` = rate_shift (1):
@@ -27,8 +30,10 @@ overflow saturates). ``A`` = acc_frac (10), ``K`` = ki_shift (7), ``R`` = rate_s
 quantity           format     LSB             range                   overflow / rounding
 =================  =========  ==============  ======================  ====================
 force_error_raw    Q31.0      1 N             saturated to +-65535    saturate
-prev_error_raw     Q31.0      1 N             +-65535 (state)         none needed
-predicted_error    Q31.0      1 N             +-65535 * (1 + 2^(R+1)) none needed (< 2^20)
+force_raw          Q31.0      1 N             request - error:        none needed
+                                              -65535 .. 131070
+prev_force_raw     Q31.0      1 N             as force_raw (state)    none needed
+predicted_error    Q31.0      1 N             |e| + 2^R * 196605      none needed (< 2^23)
                                               then the map's universe saturate (table)
 map_voltage_raw    Q15.0      0.01 V          +-2000 (table output)   table: 1 LSB of float
 integ_acc          Q(31-A).A  0.01 V / 2^A    +-SUPPLY_LIMIT_RAW << A saturate; increment
@@ -97,16 +102,17 @@ class FloatFuzzyRateController:
 
     def reset(self) -> None:
         self.integral_v = 0.0
-        self.prev_error_n: float | None = None
+        self.prev_force_n: float | None = None
 
     def step(self, force_error_raw: int, request_raw: int) -> int:
         d = self.design
         e_n = float(saturate(force_error_raw, -ERROR_LIMIT_RAW, ERROR_LIMIT_RAW))
-        prev = e_n if self.prev_error_n is None else self.prev_error_n
-        self.prev_error_n = e_n
+        force_n = request_raw - e_n
+        prev = force_n if self.prev_force_n is None else self.prev_force_n
+        self.prev_force_n = force_n
         if request_raw == 0:
             self.integral_v = 0.0
-        map_raw = _round_half_away(self.fuzzy.voltage_v(e_n + d.tau_s / CYCLE_S * (e_n - prev))
+        map_raw = _round_half_away(self.fuzzy.voltage_v(e_n - d.tau_s / CYCLE_S * (force_n - prev))
                                    / VOLTAGE.lsb)
         if abs(e_n) <= d.band_n:
             u_raw = map_raw + _round_half_away(self.integral_v / VOLTAGE.lsb)
@@ -132,17 +138,18 @@ class FixedFuzzyRateController:
 
     def reset(self) -> None:
         self.integ_acc = 0
-        self.prev_error_raw = 0
-        self.have_prev = 0  # 0 after reset: the first cycle has no change of error
+        self.prev_force_raw = 0
+        self.have_prev = 0  # 0 after reset: the first cycle has no change of force
 
     def step(self, force_error_raw: int, request_raw: int) -> int:
         d = self.design
         e = saturate(force_error_raw, -ERROR_LIMIT_RAW, ERROR_LIMIT_RAW)
-        prev = self.prev_error_raw if self.have_prev else e
-        self.prev_error_raw, self.have_prev = e, 1
+        force = request_raw - e  # the measured force the error implies, 1 N
+        prev = self.prev_force_raw if self.have_prev else force
+        self.prev_force_raw, self.have_prev = force, 1
         if request_raw == 0:
             self.integ_acc = 0
-        map_raw = self.map.step(e + (e - prev) * (1 << d.rate_shift))
+        map_raw = self.map.step(e - (force - prev) * (1 << d.rate_shift))
         if -d.band_n <= e <= d.band_n:
             u = map_raw + round_shift(self.integ_acc, d.acc_frac)
             if -SUPPLY_LIMIT_RAW < u < SUPPLY_LIMIT_RAW or u < 0 < e or e < 0 < u:

@@ -27,7 +27,7 @@ int fuzzy_rate_design_check(const fuzzy_rate_design_t *d)
 void fuzzy_rate_reset(fuzzy_rate_state_t *s)
 {
     s->integ_acc = 0;
-    s->prev_error_raw = 0;
+    s->prev_force_raw = 0;
     s->have_prev = 0u;
 }
 
@@ -39,15 +39,16 @@ int32_t fuzzy_rate_step(const fuzzy_rate_design_t *d, const fuzzy_table_t *t, fu
     const int32_t band = (int32_t)d->band_n;
     int32_t e = fixed_saturate(force_error_raw, -ECU_GEN_FUZZY_RATE_ERROR_LIMIT_RAW,
                                ECU_GEN_FUZZY_RATE_ERROR_LIMIT_RAW);
-    int32_t prev = (s->have_prev != 0u) ? s->prev_error_raw : e;
+    const int32_t force_raw = request_raw - e;  /* the measured force the error implies, 1 N */
+    int32_t prev = (s->have_prev != 0u) ? s->prev_force_raw : force_raw;
     int32_t map_raw;
     int32_t u;
-    s->prev_error_raw = e;
+    s->prev_force_raw = force_raw;
     s->have_prev = 1u;
     if (request_raw == 0) {
         s->integ_acc = 0;
     }
-    map_raw = fuzzy_step(t, e + (e - prev) * (int32_t)(1u << d->rate_shift));
+    map_raw = fuzzy_step(t, e - (force_raw - prev) * (int32_t)(1u << d->rate_shift));
     if (e >= -band && e <= band) {
         u = map_raw + fixed_round_shift(s->integ_acc, d->acc_frac);
         if ((u > -u_max && u < u_max) || (u < 0 && e > 0) || (e < 0 && u > 0)) {  /* clamping */

@@ -4,9 +4,10 @@
  * docstring has the law, the reasons and the table of quantities). One step:
  *
  *     e = force_error_raw saturated to +-ECU_GEN_FUZZY_RATE_ERROR_LIMIT_RAW (65535 N)
- *     prev = prev_error_raw if have_prev else e;  prev_error_raw = e, have_prev = 1
+ *     f = request_raw - e (the measured force)
+ *     prev = prev_force_raw if have_prev else f;  prev_force_raw = f, have_prev = 1
  *     integ_acc = 0 while request_raw == 0
- *     map = fuzzy_step(table, e + (e - prev) * 2^rate_shift)
+ *     map = fuzzy_step(table, e - (f - prev) * 2^rate_shift)
  *     if |e| <= band_n:
  *         u = map + round_shift(integ_acc, acc_frac)
  *         unless |u| >= SUPPLY_LIMIT_RAW with e of u's sign (clamping anti-windup):
@@ -15,8 +16,9 @@
  *
  * Quantities (rounding half away from zero: fixed_round_shift; overflow saturates):
  *   force_error_raw  Q31.0, 1 N, saturated to +-65535
- *   prev_error_raw   Q31.0, 1 N, +-65535 (state)
- *   predicted_error  Q31.0, 1 N, |e| + 2 * 65535 * 2^rate_shift < 2^22 (rate_shift <= 4),
+ *   force_raw        Q31.0, 1 N, request (0..65535) - e: -65535..131070
+ *   prev_force_raw   Q31.0, 1 N, as force_raw (state)
+ *   predicted_error  Q31.0, 1 N, |e| + 196605 * 2^rate_shift < 2^23 (rate_shift <= 4),
  *                    then saturated to the table's universe by fuzzy_step
  *   map_voltage_raw  Q15.0, 0.01 V, the table's output range (int16)
  *   integ_acc        Q(31-A).A with A = acc_frac, LSB 0.01 V / 2^A, saturated to
@@ -41,15 +43,15 @@ typedef struct {
 
 typedef struct {
     int32_t integ_acc;            /* integral, 0.01 V / 2^acc_frac (see above) */
-    int32_t prev_error_raw;       /* the previous cycle's saturated error, 1 N */
-    uint8_t have_prev;            /* 0 after reset: the first cycle has no change of error */
+    int32_t prev_force_raw;       /* the previous cycle's measured force (request - e), 1 N */
+    uint8_t have_prev;            /* 0 after reset: the first cycle has no change of force */
 } fuzzy_rate_state_t;
 
 /* 0 when the design passes RateBandDesign's checks (ranges above, no int32 overflow),
  * else -1. */
 int fuzzy_rate_design_check(const fuzzy_rate_design_t *d);
 
-/* FixedFuzzyRateController.reset: integral 0, no previous error. */
+/* FixedFuzzyRateController.reset: integral 0, no previous force. */
 void fuzzy_rate_reset(fuzzy_rate_state_t *s);
 
 /* One step: force error raw (1 N), request raw (1 N) -> voltage raw (0.01 V). d must pass

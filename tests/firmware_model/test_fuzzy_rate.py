@@ -83,3 +83,21 @@ def test_the_integer_path_has_no_float_operation():
     source = inspect.getsource(FixedFuzzyRateController.step)
     for token in ("float", "/", "math.", "round("):
         assert token not in source.replace("//", "")
+
+
+@pytest.mark.parametrize("cls", [FixedFuzzyRateController, FloatFuzzyRateController])
+def test_a_new_request_is_no_derivative_kick(cls):
+    """The prediction differentiates the measured force, not the error: a request step
+    at a constant force feeds the map the new error itself (the old error-rate form fed
+    it e + 2 x the step: a one-cycle spike at every 10 ms request frame)."""
+    ctl = cls()
+    for _ in range(3):  # force 4000 N held, |e| beyond the integral's band: no integral
+        ctl.step(1000, 5000)
+    kicked = ctl.step(1600, 5600)  # the request rises by 600 N, the force stays at 4000 N
+    fresh = cls()
+    fresh.step(1600, 5600)
+    assert kicked == fresh.step(1600, 5600)  # the same as a steady error of 1600 N
+    moving = cls()
+    for force in (4000, 4100):  # the force rising by 100 N per cycle: predicted 2 ms ahead
+        out = moving.step(5600 - force, 5600)
+    assert out == cls().step(1500 - 200, 5600)
