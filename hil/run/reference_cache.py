@@ -3,10 +3,12 @@
 The closed loop is deterministic (bit-identical for identical inputs), so its result
 for one set of inputs is computed once and read back by every later run with the same
 inputs. The key is a SHA-256 over everything the result depends on: the scenario name,
-the duration, the ECU period, the bytes of the parameter and table files given, and the
-bytes of every source and data file of the packages that compute it (firmware_model,
-plant, hil.sim, hil.scenarios). Editing any of them gives a new key, so a stale entry
-is never read; it is only left to age out.
+the duration, the ECU period, the controller, the bytes of the parameter and table files
+given, and the bytes of every source and data file of the packages that compute it
+(firmware_model, plant and hil: the closed loop reaches into hil.nodes for the VCU's
+packer and into hil.run for how the ECU is built). Editing any of them gives a new key,
+so a stale entry is never read; it is only left to age out. The sources are hashed once
+per process (the code a process runs is the code it imported).
 
 Where: ``$EMB_HIL_CACHE_DIR``, else ``$XDG_CACHE_HOME/emb-hil``, else
 ``~/.cache/emb-hil``; entries are ``reference/<key>.json``, written atomically (a
@@ -19,6 +21,7 @@ key and every field's type match.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -27,7 +30,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import firmware_model
-from firmware_model.controllers import DEFAULT_CONTROLLER
 import plant
 
 from hil.nodes.factory import NodeOptions
@@ -54,26 +56,30 @@ def cache_dir() -> Path:
 
 def _source_files() -> list[Path]:
     roots = [Path(firmware_model.__file__).resolve().parent, Path(plant.__file__).resolve().parent,
-             _HIL_DIR / "sim"]
-    files = [_HIL_DIR / "scenarios.py"]
-    for root in roots:
-        files += [p for p in root.rglob("*") if p.suffix in _SOURCE_SUFFIXES and p.is_file()]
-    return sorted(files)
+             _HIL_DIR]
+    return sorted(p for root in roots for p in root.rglob("*")
+                  if p.suffix in _SOURCE_SUFFIXES and p.is_file())
+
+
+@functools.cache
+def _sources_digest() -> bytes:
+    """SHA-256 over the names and bytes of :func:`_source_files` (once per process)."""
+    digest = hashlib.sha256()
+    root = Path(firmware_model.__file__).resolve().parent.parent
+    for path in _source_files():
+        digest.update(str(path.relative_to(root) if path.is_relative_to(root) else path).encode())
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.digest()
 
 
 def reference_key(options: NodeOptions) -> str:
     """The SHA-256 (hex) of every input of the reference closed loop of ``options``."""
     digest = hashlib.sha256(FORMAT.encode())
     digest.update(json.dumps([options.scenario, options.duration_s, options.period_s,
-                              options.cycles]).encode())
-    if options.controller != DEFAULT_CONTROLLER:  # the default's keys stay as they were
-        digest.update(b"controller\0" + options.controller.encode())
+                              options.cycles, options.controller]).encode())
     for given in (options.params_path, options.tables_path):
         digest.update(b"\0" if given is None else b"\1" + Path(given).read_bytes())
-    root = Path(firmware_model.__file__).resolve().parent.parent
-    for path in _source_files():
-        digest.update(str(path.relative_to(root) if path.is_relative_to(root) else path).encode())
-        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    digest.update(_sources_digest())
     return digest.hexdigest()
 
 

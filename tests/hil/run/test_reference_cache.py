@@ -63,7 +63,8 @@ def test_every_input_of_the_closed_loop_changes_the_key(tmp_path):
 def test_a_source_file_of_the_closed_loop_is_part_of_the_key():
     sources = {p.name for p in cache._source_files()}
     for name in ("ecu.py", "com.py", "model.py", "integrator.py", "closed_loop.py",
-                 "scenarios.py", "fuzzy_table.json", "emb_default.toml"):
+                 "scenarios.py", "fuzzy_table.json", "emb_default.toml",
+                 "vcu.py", "summary_metrics.py"):  # the VCU's packer, how the ECU is built
         assert name in sources, name
 
 
