@@ -34,6 +34,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from firmware_model.c_build import C_DIR
 from firmware_model.com import RATE_REFILL_UNITS, RATE_UNITS_PER_CYCLE
 from firmware_model.com_contract import (
     CONTRACT_FRAMES,
@@ -56,7 +57,7 @@ from firmware_model.stiffness_table import DEFAULT_TABLE_PATH as STIFFNESS_TABLE
 from firmware_model.stiffness_table import StiffnessTable
 from firmware_model.stiffness_table import load_table as load_stiffness
 
-OUT_DIR = Path(__file__).resolve().with_name("c")
+OUT_DIR = C_DIR  # the firmware's C folder (firmware_model.c_build, its one home)
 GENERATED_H = "ecu_generated.h"
 GENERATED_C = "ecu_generated.c"
 CODEC_H = "emb.h"

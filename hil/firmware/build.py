@@ -24,12 +24,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import firmware_model
+from firmware_model.c_build import C_DIR
 from firmware_model.errors import InputError
 from hil.firmware.toolchain import Toolchain
 
 #: the firmware's C sources: every *.c of this folder (its API in ecu.h)
-FIRMWARE_DIR = Path(firmware_model.__file__).resolve().parent / "c"
+FIRMWARE_DIR = C_DIR
 #: the QEMU harness (not part of the firmware)
 TARGET_DIR = FIRMWARE_DIR / "target"
 LINKER_SCRIPT = TARGET_DIR / "an386.ld"

@@ -24,8 +24,9 @@ from pathlib import Path
 
 import pytest
 
-C_DIR = Path(__file__).resolve().parents[2] / "firmware_model" / "c"
-SOURCES = sorted(C_DIR.glob("*.c"))
+from firmware_model.c_build import C_DIR, c_sources
+
+SOURCES = [Path(p) for p in c_sources()]
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wshadow"]
 GCC_ONLY = ["-mgeneral-regs-only", "-fstack-usage"]
 STACK_BUDGET_BYTES = 512  # the target's stack for the task (issue: 512 B)
