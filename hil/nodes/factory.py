@@ -30,7 +30,12 @@ from firmware_model.com_contract import (
     VCU_BRAKE_REQUEST,
     frame_id,
 )
-from firmware_model.controllers import DEFAULT_CONTROLLER, ECU_CONTROLLERS, check_controller
+from firmware_model.controllers import (
+    C_ECU_CONTROLLERS,
+    DEFAULT_CONTROLLER,
+    ECU_CONTROLLERS,
+    check_controller,
+)
 from firmware_model.ecu_impl import DEFAULT_ECU_IMPL, ECU_IMPLS, check_ecu_impl
 from firmware_model.errors import InputError
 from hil.faults.spec import ROLE_SALT, FaultPlan, FaultSpec, parse_fault_spec
@@ -124,8 +129,8 @@ def add_node_arguments(parser: argparse.ArgumentParser, ecu_flag: str = "--impl"
                         "bit-exact with it); the ECU node only")
     parser.add_argument("--controller", choices=tuple(ECU_CONTROLLERS), default=DEFAULT_CONTROLLER,
                         help="the ECU's integer controller (firmware_model.controllers; default "
-                        f"{DEFAULT_CONTROLLER}, the paper's table law; the C ECU runs that one "
-                        "only); the ECU node only")
+                        f"{DEFAULT_CONTROLLER}, the paper's table law; the C ECU runs "
+                        f"{', '.join(sorted(C_ECU_CONTROLLERS))}); the ECU node only")
     parser.add_argument("--scenario", default="paper-fig7", help="scenario name (hil.scenarios)")
     parser.add_argument("--duration", **number(0.0, MAX_DURATION_S, lo_open=True, unit="s"),
                         default=None, metavar="S", help="override the scenario's duration (s)")
