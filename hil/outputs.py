@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from firmware_model.errors import InputError
+from hil.process.signals import deferred_signals
 
 PathLike = str | os.PathLike[str]
 
@@ -106,14 +107,15 @@ def _probe_directory(label: str, directory: Path) -> None:
     if not directory.is_dir():
         what = "is not a directory" if directory.exists() else "does not exist"
         raise InputError(f"{label}: directory {directory} {what}")
-    try:
-        fd, probe = tempfile.mkstemp(dir=directory, prefix=".emb-hil-probe-")
-    except OSError as err:
-        raise InputError(f"{label}: directory {directory} is not writable "
-                         f"({err.strerror or err})") from None
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.unlink(probe)
+    with deferred_signals():  # a signal in between would leave the probe behind
+        try:
+            fd, probe = tempfile.mkstemp(dir=directory, prefix=".emb-hil-probe-")
+        except OSError as err:
+            raise InputError(f"{label}: directory {directory} is not writable "
+                             f"({err.strerror or err})") from None
+        os.close(fd)
+        with contextlib.suppress(OSError):
+            os.unlink(probe)
 
 
 class PathCheck:
@@ -250,11 +252,13 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
         yield Path(path)
         return
     target = Path(os.path.realpath(path))  # a link: its file is replaced, not the link
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
-                                    suffix=target.suffix)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    tmp: Path | None = None
     try:
+        with deferred_signals():  # the file and its name for the clean-up, together
+            fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
+                                            suffix=target.suffix)
+            os.close(fd)
+            tmp = Path(tmp_name)
         yield tmp
         try:
             mode = stat.S_IMODE(target.stat().st_mode)
@@ -265,8 +269,9 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
         os.chmod(tmp, mode)
         os.replace(tmp, target)
     finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
 
 
 def write_text(path: PathLike, text: str, sync: bool = True) -> None:

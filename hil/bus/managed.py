@@ -29,6 +29,7 @@ from hil.bus.mesh_wire import node_pid
 from hil.bus.selection import BusSpec
 from hil.bus.server import RemoteBusServer
 from hil.process.leftovers import pid_alive, sweep
+from hil.process.signals import deferred_signals
 from hil.process.supervisor import Child, Supervisor
 
 
@@ -82,7 +83,8 @@ class MeshChannel:
 
     def start(self) -> str:
         sweep_stale_meshes()
-        self.path = tempfile.mkdtemp(prefix=MESH_PREFIX)
+        with deferred_signals():  # the directory and its name for stop(), together
+            self.path = tempfile.mkdtemp(prefix=MESH_PREFIX)
         (Path(self.path) / MESH_MARKER).write_text(f"{os.getpid()}\n")
         return self.path
 

@@ -41,18 +41,23 @@ def _write_pair(json_path: Path, write: Callable[[Path], object]) -> None:
     import shutil
     import tempfile
 
+    from hil.process.signals import deferred_signals
+
     if json_path.exists() and not json_path.is_file():  # a device: nothing to protect
         write(json_path)
         return
     json_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=json_path.parent, prefix=f".{json_path.name}."))
+    tmp: Path | None = None
     try:
+        with deferred_signals():  # the directory and its name for the clean-up, together
+            tmp = Path(tempfile.mkdtemp(dir=json_path.parent, prefix=f".{json_path.name}."))
         staged = tmp / json_path.name
         write(staged)
         Path(staged.with_suffix(".h")).replace(json_path.with_suffix(".h"))
         staged.replace(json_path)
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from hil.process.signals import deferred_signals
+
 
 class Interrupted(KeyboardInterrupt):
     """Raised in the main thread when SIGINT or SIGTERM arrives."""
@@ -153,21 +155,24 @@ class Supervisor:
             log_path = Path(self.log_dir) / f"{name}.err"
             log_file = open(log_path, "wb")  # noqa: SIM115 - closed below
             stderr = log_file
-        try:
-            popen = subprocess.Popen(
-                argv,
-                stdin=subprocess.DEVNULL,
-                stdout=stdout,
-                stderr=stderr,
-                env=env,
-                process_group=0,
-                preexec_fn=_pdeathsig_preexec if _PRCTL is not None else None,
-            )
-        finally:
-            if log_file is not None:
-                log_file.close()  # the child holds its own descriptor
-        child = Child(name, popen, log_path)
-        self.children.append(child)
+        # a signal in the middle of the fork would be lost (hil.process.signals), and
+        # one between the fork and the append would leave a child nobody stops
+        with deferred_signals():
+            try:
+                popen = subprocess.Popen(
+                    argv,
+                    stdin=subprocess.DEVNULL,
+                    stdout=stdout,
+                    stderr=stderr,
+                    env=env,
+                    process_group=0,
+                    preexec_fn=_pdeathsig_preexec if _PRCTL is not None else None,
+                )
+            finally:
+                if log_file is not None:
+                    log_file.close()  # the child holds its own descriptor
+            child = Child(name, popen, log_path)
+            self.children.append(child)
         return child
 
     def poll(self) -> list[ChildExit]:

@@ -75,6 +75,7 @@ from hil.timing.placement import (
     plan_for,
     recorder_nap,
 )
+from hil.process.signals import deferred_signals
 from hil.process.supervisor import Interrupted, Supervisor, raise_on_signals
 from hil.run.recorder import (
     DRAIN_MAX_S,
@@ -238,7 +239,8 @@ def run_hil(cfg: RunConfig) -> RunResult:
     injected = babbled_ids(cfg.options)
     sweep(RUN_PREFIX, _run_alive)  # work directories of runs killed with kill -9
     with claim, contextlib.ExitStack() as stack:
-        workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=RUN_PREFIX)))
+        with deferred_signals():  # the directory and its clean-up, together
+            workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix=RUN_PREFIX)))
         (workdir / RUN_PID_FILE).write_text(str(os.getpid()))
         supervisor = stack.enter_context(Supervisor(workdir))
         log = stack.enter_context(CanLogs(cfg.log_paths))
