@@ -120,7 +120,7 @@ one after the other, and reads only their JSON outputs. Each row below names the
 command that reproduces it alone; `emb-hil bench TARGET --help` says more.
 
 * **Integer fuzzy step** (`emb-hil bench controller`): microseconds per call of
-  `FixedFuzzyController.step`, the ECU's per-cycle controller, over shuffled raw force
+  `FixedFuzzyController.step`, the paper's table law (the map inside the default `fuzzy-rate`), over shuffled raw force
   errors covering the whole input universe and beyond; median of interleaved rounds.
   Baseline: the float reference controller (`FloatFuzzyController`, exact centroid) on
   the same inputs, in the same rounds. Ratio = float / integer. Goal: <= 5 us.

@@ -53,7 +53,7 @@ typedef struct {
 
 typedef struct { uint16_t kp_num; uint8_t kp_shift; uint16_t ki_num; uint8_t acc_frac; } pi_gains_t;
 typedef struct { int32_t integ_acc; } pi_state_t;
-typedef struct { uint8_t rate_shift; uint16_t band_n; uint8_t ki_shift; uint8_t acc_frac; } fuzzy_rate_design_t;
+typedef struct { uint8_t rate_shift; uint16_t band_n; uint8_t ki_shift; uint8_t acc_frac; uint16_t stall_n; } fuzzy_rate_design_t;
 typedef struct { int32_t integ_acc; int32_t prev_force_raw; uint8_t have_prev; } fuzzy_rate_state_t;
 
 typedef struct {

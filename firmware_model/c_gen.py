@@ -51,6 +51,7 @@ from firmware_model.fuzzy_design import load_design
 from firmware_model.fuzzy_tables import DEFAULT_TABLE_PATH as FUZZY_TABLE_PATH
 from firmware_model.fuzzy_tables import FuzzyTable, load_table
 from firmware_model.fuzzy_rate import RateBandDesign
+from firmware_model.controllers import C_ECU_CONTROLLERS, DEFAULT_CONTROLLER
 from firmware_model.pi_control import PiGains
 from firmware_model.scaling import CLAMP_FORCE, SUPPLY_LIMIT_RAW, VOLTAGE
 from firmware_model.stiffness_table import DEFAULT_TABLE_PATH as STIFFNESS_TABLE_PATH
@@ -257,7 +258,8 @@ def generated_source(contract: Contract, config: EcuConfig, fuzzy: FuzzyTable,
         "    },",
         "    &ECU_DEFAULT_FUZZY,",
         "    &ECU_DEFAULT_STIFFNESS,",
-        "    ECU_CONTROLLER_FUZZY, /* controller: the table law */",
+        f"    {C_ECU_CONTROLLERS[DEFAULT_CONTROLLER]}, /* controller: {DEFAULT_CONTROLLER}, "
+        "firmware_model.controllers.DEFAULT_CONTROLLER */",
     ]
     for prefix, constants in _CONTROLLER_CONSTANTS:
         out.append(f"    {{ /* {prefix.lower()}: {type(constants).__name__}() */")

@@ -3,7 +3,11 @@
 Each factory takes the fuzzy table path of the run (None: the packaged table; the
 controllers built on the paper's map use it) and returns a fresh controller speaking
 the raw protocol of :class:`firmware_model.ecu.RawController`. ``fuzzy`` is the
-paper's single-input table law and the ECU's default; the C firmware
+paper's single-input table law, kept as the baseline; the ECU's default is
+:data:`DEFAULT_CONTROLLER`, ``fuzzy-rate`` (the paper's table 2 ms ahead plus a
+band-limited integral, :mod:`firmware_model.fuzzy_rate`): of the family it is the one
+closest to the full-voltage bound on the scenarios and the perturbed plants with no
+steady-state error (`emb-hil compare`; README). The C firmware
 (:mod:`firmware_model.ecu_c`) runs those in :data:`C_ECU_CONTROLLERS`.
 """
 
@@ -14,7 +18,9 @@ from pathlib import Path
 
 from firmware_model.errors import InputError
 
-DEFAULT_CONTROLLER = "fuzzy"
+#: the ECU's controller when none is named: every run, node, replay, check and the
+#: C firmware's default parameters (ECU_DEFAULT_PARAMS, generated from this name)
+DEFAULT_CONTROLLER = "fuzzy-rate"
 
 
 def _fuzzy(tables_path: Path | None):  # noqa: ANN202 - FixedFuzzyController
@@ -49,8 +55,12 @@ ECU_CONTROLLERS: dict[str, Callable[[Path | None], object]] = {
     "fuzzy-rate": _fuzzy_rate,
     "fuzzy-pi": _fuzzy_pi,  # two-input fuzzy PI, its own 2-D table (firmware_model.fuzzy_pi)
 }
-#: the controllers the C firmware implements
-C_ECU_CONTROLLERS = frozenset({"fuzzy", "pi", "fuzzy-rate"})
+#: the controllers the C firmware implements -> their ecu.h ECU_CONTROLLER_* macro
+C_ECU_CONTROLLERS: dict[str, str] = {
+    "fuzzy": "ECU_CONTROLLER_FUZZY",
+    "pi": "ECU_CONTROLLER_PI",
+    "fuzzy-rate": "ECU_CONTROLLER_FUZZY_RATE",
+}
 
 
 def check_controller(name: str, ecu_impl: str = "python", flag: str = "--controller") -> None:
@@ -63,7 +73,9 @@ def check_controller(name: str, ecu_impl: str = "python", flag: str = "--control
                          f"{', '.join(sorted(C_ECU_CONTROLLERS))}; use --ecu python")
 
 
-def make_ecu_controller(name: str, tables_path: Path | None = None):  # noqa: ANN201
-    """A fresh integer controller registered as ``name`` (InputError if unknown)."""
+def make_ecu_controller(name: str = DEFAULT_CONTROLLER,
+                        tables_path: Path | None = None):  # noqa: ANN201
+    """A fresh integer controller registered as ``name`` (default: the ECU's default;
+    InputError if unknown)."""
     check_controller(name)
     return ECU_CONTROLLERS[name](tables_path)

@@ -43,6 +43,7 @@ from firmware_model.com_contract import (
 )
 from firmware_model.e2e import E2EStatus
 from firmware_model.ecu_config import EcuConfig
+from firmware_model.controllers import make_ecu_controller
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
 from firmware_model.fuzzy_fixed import FixedFuzzyController
@@ -246,7 +247,7 @@ class CEcuTask:
     ) -> None:
         _require_lib()
         if controller is None:
-            controller = FixedFuzzyController.load()
+            controller = make_ecu_controller()
         _controller_kind(controller)  # InputError before any other work
         default_contract = load_contract()
         if contract is not None and contract.frames != default_contract.frames:

@@ -38,7 +38,7 @@ from firmware_model.ecu import EcuTask, RawController
 from firmware_model.ecu_c import CEcuTask, python_controller_state
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.frames import CanFrame
-from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.controllers import make_ecu_controller
 from firmware_model.stiffness_table import StiffnessTable, default_table
 
 #: what an episode does to the traffic for its cycles
@@ -266,11 +266,11 @@ def compare_episodes(episodes: Sequence[Episode], *, seed: int = 0, config: EcuC
                      check_state_every: int = 1) -> Comparison:
     """Step both tasks through ``episodes`` (traffic seeded with ``seed``) and compare
     their outputs every cycle and their state every ``check_state_every`` cycles.
-    ``controller``: one the C ECU implements (default the packaged table law); the Python
+    ``controller``: one the C ECU implements (default the ECU's default); the Python
     task steps it, the C task copies its constants."""
     contract = load_contract()
     stiffness = stiffness if stiffness is not None else default_table()
-    controller = controller if controller is not None else FixedFuzzyController.load()
+    controller = controller if controller is not None else make_ecu_controller()
     py = EcuTask(controller, config, contract, stiffness)
     c = CEcuTask(controller, config, contract, stiffness)
     traffic = Traffic(contract, stiffness, seed)

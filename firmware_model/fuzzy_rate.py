@@ -3,8 +3,10 @@
     e_p = e_k - tau / T (F_k - F_{k-1})      (tau = 2**rate_shift cycles: 2 ms;
                                               F_k = r_k - e_k, the measured force)
     V_k = fuzzy(e_p) + I_k
-    I_{k+1} = I_k + Ki T e_k   only while |e_k| <= band_n, and not while the command is
-                               saturated and e_k drives it further (clamping)
+    I_{k+1} = I_k + Ki T sat(e_k, +-band_n)
+                    only while |e_k| <= band_n or the force stalls (|F_k - F_{k-1}| <=
+                    stall_n with a request), and not while the command is saturated
+                    and e_k drives it further (clamping)
     I = 0 while the request is 0; V saturated to the supply, +-20 V.
 
 Why each part (measured with ``emb-hil sim`` on the five scenarios, table in the
@@ -14,7 +16,15 @@ controller family's report):
   at zero error it gives 0 V while the back-drivable screw needs about 3 V (10 kN) to
   7 V (20 kN) to hold, so it settles 130-305 N short. The integral supplies that
   voltage; outside the band (the transient, where the map is at or near 20 V) it is
-  frozen, so it cannot wind up during the air gap and the force rise.
+  frozen, so it cannot wind up during the force rise.
+* A force that stalls outside the band still gets the integral: with twice the nominal
+  friction the screw sticks about 660 N short of a 10 kN step, where the map's voltage
+  no longer breaks it loose (`emb-hil compare --plants friction-x2`). Stalled means the
+  force moved at most ``stall_n`` since the previous cycle (none after a reset), which no rise, release or sine does;
+  the increment is then the error clamped to the band, the rate the integral has at the
+  band's edge. The air gap stalls the force too, at 0 N: there the map gives 20 V, so
+  the clamping keeps the integral out, except on slow requests (the ramp), which it
+  then brings to the pads sooner.
 * The map evaluated 2 ms ahead (the measured force's change over one cycle, doubled)
   brakes the motor before the force arrives: the rotor's kinetic energy at 20 V equals
   the spring energy of about 10 kN, so a law on the present error alone overshoots the
@@ -66,9 +76,11 @@ class RateBandDesign:
     band_n: int = 512  # the integral acts only for |e| <= band_n
     ki_shift: int = 7  # integ_acc increment = e << ki_shift
     acc_frac: int = 10  # integ_acc LSB = 0.01 V / 2**acc_frac
+    stall_n: int = 2  # and while a requested force moves <= stall_n (1 N) in a cycle
 
     def __post_init__(self) -> None:
-        for name, hi in (("rate_shift", 4), ("band_n", 4096), ("ki_shift", 12), ("acc_frac", 16)):
+        for name, hi in (("rate_shift", 4), ("band_n", 4096), ("ki_shift", 12), ("acc_frac", 16),
+                         ("stall_n", 4096)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= hi:
                 raise ValueError(f"RateBandDesign.{name} = {value!r}: an integer in 0..{hi}")
@@ -108,17 +120,20 @@ class FloatFuzzyRateController:
         d = self.design
         e_n = float(saturate(force_error_raw, -ERROR_LIMIT_RAW, ERROR_LIMIT_RAW))
         force_n = request_raw - e_n
-        prev = force_n if self.prev_force_n is None else self.prev_force_n
+        have_prev = self.prev_force_n is not None
+        prev = self.prev_force_n if self.prev_force_n is not None else force_n
         self.prev_force_n = force_n
         if request_raw == 0:
             self.integral_v = 0.0
         map_raw = _round_half_away(self.fuzzy.voltage_v(e_n - d.tau_s / CYCLE_S * (force_n - prev))
                                    / VOLTAGE.lsb)
-        if abs(e_n) <= d.band_n:
+        stalled = have_prev and request_raw != 0 and abs(force_n - prev) <= d.stall_n
+        if abs(e_n) <= d.band_n or stalled:
             u_raw = map_raw + _round_half_away(self.integral_v / VOLTAGE.lsb)
             if abs(u_raw) < SUPPLY_LIMIT_RAW or u_raw * e_n < 0.0:  # clamping anti-windup
                 limit_v = SUPPLY_LIMIT_RAW * VOLTAGE.lsb
-                self.integral_v = min(max(self.integral_v + d.ki_v_per_n_s * CYCLE_S * e_n,
+                e_i_n = min(max(e_n, -d.band_n), d.band_n)
+                self.integral_v = min(max(self.integral_v + d.ki_v_per_n_s * CYCLE_S * e_i_n,
                                           -limit_v), limit_v)
         raw = map_raw + _round_half_away(self.integral_v / VOLTAGE.lsb)
         return saturate(raw, -SUPPLY_LIMIT_RAW, SUPPLY_LIMIT_RAW)
@@ -146,14 +161,16 @@ class FixedFuzzyRateController:
         e = saturate(force_error_raw, -ERROR_LIMIT_RAW, ERROR_LIMIT_RAW)
         force = request_raw - e  # the measured force the error implies, 1 N
         prev = self.prev_force_raw if self.have_prev else force
+        stalled = self.have_prev and request_raw != 0 and abs(force - prev) <= d.stall_n
         self.prev_force_raw, self.have_prev = force, 1
         if request_raw == 0:
             self.integ_acc = 0
         map_raw = self.map.step(e - (force - prev) * (1 << d.rate_shift))
-        if -d.band_n <= e <= d.band_n:
+        if -d.band_n <= e <= d.band_n or stalled:
             u = map_raw + round_shift(self.integ_acc, d.acc_frac)
             if -SUPPLY_LIMIT_RAW < u < SUPPLY_LIMIT_RAW or u < 0 < e or e < 0 < u:
-                self.integ_acc = saturate(self.integ_acc + e * (1 << d.ki_shift),
+                e_i = saturate(e, -d.band_n, d.band_n)
+                self.integ_acc = saturate(self.integ_acc + e_i * (1 << d.ki_shift),
                                           -self._acc_max, self._acc_max)
         u = map_raw + round_shift(self.integ_acc, d.acc_frac)
         return saturate(u, -SUPPLY_LIMIT_RAW, SUPPLY_LIMIT_RAW)

@@ -194,7 +194,7 @@ const ecu_params_t ECU_DEFAULT_PARAMS = {
     },
     &ECU_DEFAULT_FUZZY,
     &ECU_DEFAULT_STIFFNESS,
-    ECU_CONTROLLER_FUZZY, /* controller: the table law */
+    ECU_CONTROLLER_FUZZY_RATE, /* controller: fuzzy-rate, firmware_model.controllers.DEFAULT_CONTROLLER */
     { /* pi: PiGains() */
         ECU_GEN_DEFAULT_PI_KP_NUM, /* kp_num */
         ECU_GEN_DEFAULT_PI_KP_SHIFT, /* kp_shift */
@@ -206,5 +206,6 @@ const ecu_params_t ECU_DEFAULT_PARAMS = {
         ECU_GEN_DEFAULT_FUZZY_RATE_BAND_N, /* band_n */
         ECU_GEN_DEFAULT_FUZZY_RATE_KI_SHIFT, /* ki_shift */
         ECU_GEN_DEFAULT_FUZZY_RATE_ACC_FRAC, /* acc_frac */
+        ECU_GEN_DEFAULT_FUZZY_RATE_STALL_N, /* stall_n */
     },
 };

@@ -10,11 +10,12 @@
 #define BAND_MAX_N 4096u
 #define KI_SHIFT_MAX 12u
 #define ACC_FRAC_MAX 16u
+#define STALL_MAX_N 4096u
 
 int fuzzy_rate_design_check(const fuzzy_rate_design_t *d)
 {
     if (d == NULL || d->rate_shift > RATE_SHIFT_MAX || d->band_n > BAND_MAX_N
-        || d->ki_shift > KI_SHIFT_MAX || d->acc_frac > ACC_FRAC_MAX) {
+        || d->ki_shift > KI_SHIFT_MAX || d->acc_frac > ACC_FRAC_MAX || d->stall_n > STALL_MAX_N) {
         return -1;
     }
     if (((int64_t)ECU_GEN_SUPPLY_LIMIT_RAW << d->acc_frac) >= ((int64_t)1 << 31)
@@ -43,16 +44,20 @@ int32_t fuzzy_rate_step(const fuzzy_rate_design_t *d, const fuzzy_table_t *t, fu
     int32_t prev = (s->have_prev != 0u) ? s->prev_force_raw : force_raw;
     int32_t map_raw;
     int32_t u;
+    const int32_t moved = force_raw - prev;
+    const int stalled = s->have_prev != 0u && request_raw != 0
+                        && moved >= -(int32_t)d->stall_n && moved <= (int32_t)d->stall_n;
     s->prev_force_raw = force_raw;
     s->have_prev = 1u;
     if (request_raw == 0) {
         s->integ_acc = 0;
     }
     map_raw = fuzzy_step(t, e - (force_raw - prev) * (int32_t)(1u << d->rate_shift));
-    if (e >= -band && e <= band) {
+    if ((e >= -band && e <= band) || stalled) {
         u = map_raw + fixed_round_shift(s->integ_acc, d->acc_frac);
         if ((u > -u_max && u < u_max) || (u < 0 && e > 0) || (e < 0 && u > 0)) {  /* clamping */
-            s->integ_acc = fixed_saturate(s->integ_acc + e * (int32_t)(1u << d->ki_shift), -acc_max, acc_max);
+            s->integ_acc = fixed_saturate(s->integ_acc + fixed_saturate(e, -band, band)
+                                          * (int32_t)(1u << d->ki_shift), -acc_max, acc_max);
         }
     }
     u = map_raw + fixed_round_shift(s->integ_acc, d->acc_frac);

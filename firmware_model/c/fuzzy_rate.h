@@ -5,13 +5,16 @@
  *
  *     e = force_error_raw saturated to +-ECU_GEN_FUZZY_RATE_ERROR_LIMIT_RAW (65535 N)
  *     f = request_raw - e (the measured force)
- *     prev = prev_force_raw if have_prev else f;  prev_force_raw = f, have_prev = 1
+ *     prev = prev_force_raw if have_prev else f
+ *     stalled = have_prev and request_raw != 0 and |f - prev| <= stall_n
+ *     prev_force_raw = f, have_prev = 1
  *     integ_acc = 0 while request_raw == 0
  *     map = fuzzy_step(table, e - (f - prev) * 2^rate_shift)
- *     if |e| <= band_n:
+ *     if |e| <= band_n or stalled:
  *         u = map + round_shift(integ_acc, acc_frac)
  *         unless |u| >= SUPPLY_LIMIT_RAW with e of u's sign (clamping anti-windup):
- *             integ_acc = saturate(integ_acc + e * 2^ki_shift, +-(SUPPLY_LIMIT_RAW << acc_frac))
+ *             integ_acc = saturate(integ_acc + saturate(e, +-band_n) * 2^ki_shift,
+ *                                  +-(SUPPLY_LIMIT_RAW << acc_frac))
  *     voltage_raw = saturate(map + round_shift(integ_acc, acc_frac), +-SUPPLY_LIMIT_RAW)
  *
  * Quantities (rounding half away from zero: fixed_round_shift; overflow saturates):
@@ -23,7 +26,8 @@
  *   map_voltage_raw  Q15.0, 0.01 V, the table's output range (int16)
  *   integ_acc        Q(31-A).A with A = acc_frac, LSB 0.01 V / 2^A, saturated to
  *                    +-(SUPPLY_LIMIT_RAW << A) <= 2000 << 16 < 2^27; the increment
- *                    |e| * 2^ki_shift <= 4096 << 12 = 2^24: the sum is exact in int32
+ *                    |sat(e, band_n)| * 2^ki_shift <= 4096 << 12 = 2^24: the sum is
+ *                    exact in int32
  *   voltage_raw      Q15.0, 0.01 V, saturated to +-ECU_GEN_SUPPLY_LIMIT_RAW (+-20 V)
  */
 #ifndef EMB_FUZZY_RATE_H
@@ -39,6 +43,7 @@ typedef struct {
     uint16_t band_n;              /* the integral acts for |e| <= band_n (1 N), 0..4096 */
     uint8_t ki_shift;             /* integ_acc increment e * 2^ki_shift, 0..12 */
     uint8_t acc_frac;             /* integ_acc's fraction bits A, 0..16 */
+    uint16_t stall_n;             /* and while a requested force moves <= stall_n (1 N), 0..4096 */
 } fuzzy_rate_design_t;
 
 typedef struct {

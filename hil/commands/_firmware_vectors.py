@@ -24,7 +24,7 @@ from pathlib import Path
 from firmware_model.com_contract import ECU_VOLTAGE_CMD, load_contract
 from firmware_model.ecu import ECU_INPUTS, ECU_OUTPUTS, EcuTask
 from firmware_model.frames import CanFrame
-from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.controllers import make_ecu_controller
 from hil.logs.reader import LoggedFrame, read_log
 from hil.replay.cycles import classify, split_cycles
 from hil.replay.ecu import _Aligner
@@ -68,10 +68,9 @@ def log_vectors(path: Path, cycle_rule: str | None = None,
     input_ids = {contract.frame(n).frame_id for n in ECU_INPUTS}
     split = split_cycles(frames, mark_id=mark, input_ids=input_ids,
                          rule="sequence" if rule == "aligned" else rule)
-    controller = FixedFuzzyController.load()
     if rule == "aligned":
         _outs, fed, _left = _Aligner(frames, split, mark, input_ids).run(
-            EcuTask(controller, None, contract))
+            EcuTask(make_ecu_controller(), None, contract))
         rx, carry = [], []
         for k, inputs in enumerate(split.inputs):
             queue = carry + inputs
@@ -83,7 +82,7 @@ def log_vectors(path: Path, cycle_rule: str | None = None,
         from firmware_model.errors import InputError
 
         raise InputError(f"{path}: no {ECU_VOLTAGE_CMD} frame: no ECU cycle to test")
-    task = EcuTask(controller, None, contract)
+    task = EcuTask(make_ecu_controller(), None, contract)
     return LogVectors(log=path, cycle_rule=rule, rx=rx, expected_tx=[task.step(c) for c in rx])
 
 
@@ -94,6 +93,6 @@ def random_vectors(cycles: int, seed: int) -> LogVectors:
     from firmware_model.ecu_c_check import random_traffic
 
     rx = random_traffic(cycles, seed)
-    task = EcuTask(FixedFuzzyController.load())
+    task = EcuTask(make_ecu_controller())
     return LogVectors(log=Path(f"random:{cycles}:{seed}"), cycle_rule=f"seed {seed}", rx=rx,
                       expected_tx=[task.step(c) for c in rx])

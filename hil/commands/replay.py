@@ -8,6 +8,9 @@ import os
 import sys
 from collections.abc import Callable
 
+from firmware_model.controllers import (DEFAULT_CONTROLLER, ECU_CONTROLLERS, check_controller,
+                                        make_ecu_controller)
+
 NAME = "replay"
 MAX_SPEED = 1000.0  # playback time scale
 MAX_SPIN_MS = 1000.0
@@ -58,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     resim.add_argument("--impl", default="python", choices=("python", "c"),
                        help="--into ecu: the ECU implementation, python (the integer model) or "
                        "c (the C99 firmware through its binding)")
+    resim.add_argument("--controller", default=DEFAULT_CONTROLLER, choices=tuple(ECU_CONTROLLERS),
+                       help="--into ecu: the controller the log was recorded with, as "
+                       f"`emb-hil run --controller` (default: {DEFAULT_CONTROLLER})")
     resim.add_argument("--tables", metavar="PATH",
                        help="ecu: fuzzy lookup table JSON of the firmware to test "
                        "(default: the shipped table)")
@@ -112,13 +118,18 @@ def check_inputs(args: argparse.Namespace) -> None:
     check_number("--spin-ms", args.spin_ms, 0.0, MAX_SPIN_MS, unit="ms")
     check_number("--start-delay", args.start_delay, 0.0, MAX_START_DELAY_S, unit="s")
     impl = getattr(args, "impl", "python")
+    controller = getattr(args, "controller", DEFAULT_CONTROLLER)
+    from firmware_model.errors import InputError
+
     if impl != "python":
         from firmware_model.ecu_impl import check_ecu_impl
-        from firmware_model.errors import InputError
 
         if args.into != "ecu":
             raise InputError(f"--impl {impl}: applies to --into ecu only")
         check_ecu_impl(impl)
+    if controller != DEFAULT_CONTROLLER and args.into != "ecu":
+        raise InputError(f"--controller {controller}: applies to --into ecu only")
+    check_controller(controller, impl)
 
 
 def _run_ecu(args: argparse.Namespace) -> int:
@@ -127,7 +138,9 @@ def _run_ecu(args: argparse.Namespace) -> int:
 
     log = read_log(args.log)
     with _progress("replay ecu", "cycles") as bar:
-        report = replay_into_ecu(log, tables_path=args.tables, dbc_path=args.dbc,
+        controller = make_ecu_controller(getattr(args, "controller", DEFAULT_CONTROLLER),
+                                         args.tables)
+        report = replay_into_ecu(log, controller=controller, dbc_path=args.dbc,
                                  cycle_rule=args.cycle_rule, progress=bar.update,
                                  impl=getattr(args, "impl", "python"))
     return _finish_resim(args, report)

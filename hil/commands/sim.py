@@ -32,7 +32,7 @@ def _description() -> str:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from hil.scenarios import ALL_SCENARIOS
-    from hil.sim.closed_loop import CONTROLLERS, DEFAULT_RATE_HZ
+    from hil.sim.closed_loop import CONTROLLERS, DEFAULT_RATE_HZ, DEFAULT_SIM_CONTROLLER
     from hil.sim.plants import NOMINAL, PLANT_VARIANTS
 
     parser.description = _description()
@@ -40,8 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="command scenario (default: paper-fig7)")
     parser.add_argument("--plant", default=NOMINAL, choices=list(PLANT_VARIANTS),
                         help="plant variant applied to --params (default: nominal)")
-    parser.add_argument("--controller", default="fuzzy-fixed", choices=list(CONTROLLERS),
-                        help="per-cycle controller (default: fuzzy-fixed, the integer ECU one; "
+    parser.add_argument("--controller", default=DEFAULT_SIM_CONTROLLER, choices=list(CONTROLLERS),
+                        help=f"per-cycle controller (default: {DEFAULT_SIM_CONTROLLER}, the ECU's "
+                        "default integer controller; fuzzy-fixed is the paper's law; "
                         "ecu = the full ECU task with COM, E2E and state machine)")
     parser.add_argument("--rate-hz", type=int, default=DEFAULT_RATE_HZ,
                         help="controller rate, a multiple of 100 Hz (default: 1000)")

@@ -129,7 +129,7 @@ def add_node_arguments(parser: argparse.ArgumentParser, ecu_flag: str = "--impl"
                         "bit-exact with it); the ECU node only")
     parser.add_argument("--controller", choices=tuple(ECU_CONTROLLERS), default=DEFAULT_CONTROLLER,
                         help="the ECU's integer controller (firmware_model.controllers; default "
-                        f"{DEFAULT_CONTROLLER}, the paper's table law; the C ECU runs "
+                        f"{DEFAULT_CONTROLLER}; fuzzy is the paper's table law; the C ECU runs "
                         f"{', '.join(sorted(C_ECU_CONTROLLERS))}); the ECU node only")
     parser.add_argument("--scenario", default="paper-fig7", help="scenario name (hil.scenarios)")
     parser.add_argument("--duration", **number(0.0, MAX_DURATION_S, lo_open=True, unit="s"),

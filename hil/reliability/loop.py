@@ -2,7 +2,7 @@
 
 :class:`FaultLoop` runs the closed loop of docs/architecture.md (cycle semantics) with
 the real classes (:class:`plant.corner.BrakeCorner`, :class:`firmware_model.corner_com.CornerCom`,
-:class:`firmware_model.ecu.EcuTask` with the integer fuzzy controller, the VCU's
+:class:`firmware_model.ecu.EcuTask` with the ECU's default controller, the VCU's
 :class:`hil.nodes.vcu.RequestPacker`), and every frame crosses real python-can
 ``virtual`` buses, each node's bus wrapped in a :class:`hil.faults.injector.FaultInjectingBus`
 whose clock is the *simulated* time k T. So the fault sequence and the result depend
@@ -44,7 +44,7 @@ from firmware_model.com_contract import (
 )
 from firmware_model.ecu import EcuTask, RawController
 from firmware_model.frames import CanFrame
-from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.controllers import make_ecu_controller
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
 from hil.faults.spec import FaultPlan, parse_fault_spec
 from hil.faults.injector import FaultInjectingBus
@@ -110,7 +110,7 @@ class FaultLoop:
         self.contract = load_contract()
         # loaded once: a fault run and its fault-free reference must use the same files
         self.params = params if params is not None else load_params()
-        self.controller = controller if controller is not None else FixedFuzzyController.load()
+        self.controller = controller if controller is not None else make_ecu_controller()
 
     def with_plan(self, plan: FaultPlan | str | None) -> FaultLoop:
         """The same loop (plant parameters, controller, request) with another plan."""

@@ -49,7 +49,7 @@ from firmware_model.ecu_config import EcuConfig
 from firmware_model.ecu_impl import make_ecu_task
 from firmware_model.errors import InputError
 from firmware_model.frames import CanFrame
-from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.controllers import make_ecu_controller
 from hil.logs.reader import CanLog, LoggedFrame
 from hil.replay.cycles import (
     CYCLE_RULES,
@@ -209,15 +209,17 @@ def replay_into_ecu(
     ``impl``: the ECU implementation (:mod:`firmware_model.ecu_impl`: ``python``, the
     integer model, or ``c``, the C firmware); the report names it.
 
-    ``controller``: any raw controller (``step(int) -> int``); default the
-    fixed-point controller of ``tables_path`` (the shipped table if None).
+    ``controller``: any raw controller (:class:`firmware_model.ecu.RawController`);
+    default the ECU's default controller
+    (:data:`firmware_model.controllers.DEFAULT_CONTROLLER`) on the fuzzy table of
+    ``tables_path`` (the shipped table if None).
     ``progress(cycle, cycles)`` is called after every cycle (sequence and time
     rules). Returns the comparison.
     """
     contract = load_contract(dbc_path)
     contract.require()
     if controller is None:
-        controller = FixedFuzzyController.load(tables_path)
+        controller = make_ecu_controller(tables_path=tables_path)
     frames, skipped = classify(log, contract, ECU_INPUTS, ECU_OUTPUTS)
     voltage = contract.frame(ECU_VOLTAGE_CMD)
     out_layouts = [contract.frame(n) for n in ECU_OUTPUTS]

@@ -10,8 +10,8 @@ python-can's writers). Lockstep runs are deterministic, so the frames of every
 identifier (payloads, in order) of a regenerated log are identical; the timestamps
 (wall-clock times of a faster-than-real-time run) and the interleaving of frames
 that different senders send in answer to the same frame differ. ``manifest.json`` records
-per log the frame digest (:func:`frame_digest`), the frame counts, the scenario and the firmware it was recorded with (table
-CRC-32, design SHA-256), and checks that the log replays identically into the ECU
+per log the frame digest (:func:`frame_digest`), the frame counts, the scenario and the firmware it was recorded with (the ECU's
+controller, table CRC-32, design SHA-256), and checks that the log replays identically into the ECU
 and into the plant; ``--check`` regenerates every log and compares the digests.
 
 The formats are mixed on purpose (ASC, BLF, candump .log) so the regression suite also
@@ -38,6 +38,7 @@ from pathlib import Path
 
 import can
 
+from firmware_model.controllers import DEFAULT_CONTROLLER
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from hil.logs.reader import CanLog, read_log
 
@@ -105,6 +106,7 @@ def describe(scenario: str, mode: str, path: Path) -> dict:
         "file": path.name,
         "scenario": scenario,
         "mode": mode,
+        "controller": DEFAULT_CONTROLLER,  # what `emb-hil replay --controller` takes
         "ecu_cycle_rule": ECU_RULE[mode],
         "format": log.format,
         "frames": len(log.frames),

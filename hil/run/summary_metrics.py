@@ -59,13 +59,11 @@ def reference_closed_loop(options: NodeOptions) -> Reference:
     from plant.physics import load_checked_params as load_params
 
     scenario = dataclasses.replace(get_scenario(options.scenario), duration_s=options.duration_s)
-    from firmware_model.controllers import DEFAULT_CONTROLLER, make_ecu_controller
+    from firmware_model.controllers import make_ecu_controller
     from firmware_model.ecu import EcuTask
 
-    if options.controller == DEFAULT_CONTROLLER:
-        adapter = FullEcuCycle(tables_path=options.tables_path)
-    else:  # the ECU node's controller (hil.nodes.ecu.EcuNode.create)
-        adapter = FullEcuCycle(EcuTask(make_ecu_controller(options.controller, options.tables_path)))
+    # the ECU node's controller (hil.nodes.ecu.EcuNode.create)
+    adapter = FullEcuCycle(EcuTask(make_ecu_controller(options.controller, options.tables_path)))
     corner = BrakeCorner(load_params(options.params_path))
     result = run_closed_loop(scenario, adapter, corner)
     n = len(result.voltage_raw)

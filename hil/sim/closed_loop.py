@@ -24,6 +24,8 @@ cycle's frames from the same inputs.
 
 from __future__ import annotations
 
+import functools
+
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,7 +34,7 @@ from typing import Protocol
 
 import numpy as np
 
-from firmware_model.controllers import DEFAULT_CONTROLLER, make_ecu_controller
+from firmware_model.controllers import DEFAULT_CONTROLLER, ECU_CONTROLLERS, make_ecu_controller
 from firmware_model.ecu import RawController, controller_step
 from firmware_model.errors import InputError
 from firmware_model.fixedpoint import INT32_MAX, INT32_MIN, saturate
@@ -112,8 +114,9 @@ def _full_ecu(params_path: str | None = None, impl: str = "python",
 #: firmware_model.fuzzy_rate), the two-input fuzzy PI on the error and its integral
 #: (``fuzzy-pi-``, firmware_model.fuzzy_pi); and the full ECU task (corner COM, VCU
 #: packer, E2E, state machine and the integer controller: hil.sim.loop_adapter), as the
-#: Python model (``ecu``, ``ecu-pi``, ``ecu-fuzzy-rate``, ``ecu-fuzzy-pi``) or as the C
-#: firmware (``ecu-c``, firmware_model.ecu_c, with the default table controller).
+#: Python model with the ECU's default controller (``ecu``) or a named one (``ecu-NAME``
+#: for every name of firmware_model.controllers) or as the C firmware with the default
+#: (``ecu-c``, firmware_model.ecu_c).
 #: Each factory takes the plant parameter file of the run (None: the packaged one):
 #: the full ECU calibrates its stiffness check to it, the bare controllers ignore it.
 CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
@@ -126,11 +129,12 @@ CONTROLLERS: dict[str, Callable[[str | None], CycleController]] = {
     "fuzzy-pi-float": lambda _params: ForceErrorCycle(FloatFuzzyPiController()),
     "fuzzy-pi-fixed": lambda _params: ForceErrorCycle(FixedFuzzyPiController.load()),
     "ecu": _full_ecu,
-    "ecu-pi": lambda params: _full_ecu(params, controller="pi"),
-    "ecu-fuzzy-rate": lambda params: _full_ecu(params, controller="fuzzy-rate"),
-    "ecu-fuzzy-pi": lambda params: _full_ecu(params, controller="fuzzy-pi"),
+    **{f"ecu-{name}": functools.partial(_full_ecu, controller=name) for name in ECU_CONTROLLERS},
     "ecu-c": lambda params: _full_ecu(params, "c"),
 }
+
+#: the ECU's default controller as a bare integer controller (``emb-hil sim``'s default)
+DEFAULT_SIM_CONTROLLER = f"{DEFAULT_CONTROLLER}-fixed"
 
 
 def make_controller(name: str, params_path: str | None = None) -> CycleController:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from firmware_model.ecu import EcuTask
 from firmware_model.frames import CanFrame
-from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.controllers import make_ecu_controller
 from hil.nodes.monitor import ID_VOLTAGE
 from hil.nodes.vcu import RequestPacker
 from firmware_model.corner_com import CornerCom
@@ -27,7 +27,7 @@ class FullEcuCycle:
     """CycleController: corner COM -> (VCU) -> EcuTask -> corner COM, per cycle."""
 
     def __init__(self, task: EcuTask | None = None, tables_path=None) -> None:  # noqa: ANN001
-        self.task = task if task is not None else EcuTask(FixedFuzzyController.load(tables_path))
+        self.task = task if task is not None else EcuTask(make_ecu_controller(tables_path=tables_path))
         self.corner_com = CornerCom()
         self.packer = RequestPacker()
         self.voltage_frames: list[bytes] = []

@@ -346,7 +346,10 @@ def test_cecutask_copies_the_constants_and_refuses_other_controllers() -> None:
 def test_c_ecu_controllers_are_exactly_those_cecutask_takes() -> None:
     """The registry's C list agrees with CEcuTask for every registered controller (so a
     controller added to the registry without a C twin is refused with --ecu c)."""
-    assert {"fuzzy", "pi", "fuzzy-rate"} <= C_ECU_CONTROLLERS <= set(ECU_CONTROLLERS)
+    assert {"fuzzy", "pi", "fuzzy-rate"} <= set(C_ECU_CONTROLLERS) <= set(ECU_CONTROLLERS)
+    _ffi, lib = _lib()
     for name in ECU_CONTROLLERS:
-        in_c = type(make_ecu_controller(name)) in C_CONTROLLER_KINDS
-        assert in_c == (name in C_ECU_CONTROLLERS), name
+        kind = C_CONTROLLER_KINDS.get(type(make_ecu_controller(name)))
+        assert (kind is not None) == (name in C_ECU_CONTROLLERS), name
+        if kind is not None:  # the registry's ecu.h macro is the kind CEcuTask gives the C
+            assert getattr(lib, C_ECU_CONTROLLERS[name]) == kind, name

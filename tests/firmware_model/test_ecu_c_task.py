@@ -13,6 +13,7 @@ import pytest
 
 from firmware_model import c_gen
 from firmware_model.com import TxChannel
+from firmware_model.controllers import C_ECU_CONTROLLERS, DEFAULT_CONTROLLER
 from firmware_model.com_contract import (
     CORNER_CLAMP_FORCE,
     CORNER_MOTOR_STATE,
@@ -73,8 +74,8 @@ def test_default_params_are_the_python_artifacts() -> None:
     stiff = default_table()
     assert [p.stiffness.values[i] for i in range(p.stiffness.n_values)] == list(stiff.values)
     assert (p.stiffness.origin_raw, p.stiffness.spacing_log2) == (stiff.origin_raw, stiff.spacing_log2)
-    # the table law by default; the other controllers' constants are their Python defaults
-    assert p.controller == lib.ECU_CONTROLLER_FUZZY
+    # the ECU's default controller; every controller's constants are their Python defaults
+    assert p.controller == getattr(lib, C_ECU_CONTROLLERS[DEFAULT_CONTROLLER]) == lib.ECU_CONTROLLER_FUZZY_RATE
     assert {f.name: getattr(p.pi, f.name) for f in dataclasses.fields(PiGains)} == dataclasses.asdict(PiGains())
     assert ({f.name: getattr(p.fuzzy_rate, f.name) for f in dataclasses.fields(RateBandDesign)}
             == dataclasses.asdict(RateBandDesign()))

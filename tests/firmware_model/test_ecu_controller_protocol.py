@@ -76,4 +76,4 @@ def test_registry_builds_every_controller_and_refuses_unknown_and_c_only_mismatc
         else:
             with pytest.raises(InputError, match="use --ecu python"):
                 check_controller(name, "c")
-    assert {"fuzzy", "pi", "fuzzy-rate"} <= C_ECU_CONTROLLERS
+    assert {"fuzzy", "pi", "fuzzy-rate"} <= set(C_ECU_CONTROLLERS)

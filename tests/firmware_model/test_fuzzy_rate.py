@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from firmware_model.fixedpoint import round_shift
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.fuzzy_rate import (FixedFuzzyRateController, FloatFuzzyRateController,
                                        RateBandDesign)
-from firmware_model.scaling import SUPPLY_LIMIT_RAW
+from firmware_model.scaling import SUPPLY_LIMIT_RAW, VOLTAGE
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +33,11 @@ def test_integer_law_tracks_the_float_reference_on_a_random_error_sequence(table
 
 def test_without_a_change_of_error_it_is_the_paper_map_plus_the_integral(table):
     law = FixedFuzzyRateController(table_controller=table)
-    assert law.step(600, 10_000) == table.step(600)  # outside the band: no integral
+    assert law.step(600, 10_000) == table.step(600)  # outside the band, no previous force
     assert law.integ_acc == 0
-    assert law.step(600, 10_000) == table.step(600)
+    u = law.step(600, 10_000)  # the force stalls: the integral at the band's edge rate
+    assert law.integ_acc == law.design.band_n << law.design.ki_shift
+    assert u == table.step(600) + round_shift(law.integ_acc, law.design.acc_frac)
 
 
 def test_the_change_of_error_acts_two_cycles_ahead(table):
@@ -44,11 +47,15 @@ def test_the_change_of_error_acts_two_cycles_ahead(table):
     assert law.step(2700, 10_000) == table.step(2100)
 
 
-def test_the_integral_acts_only_inside_the_band_and_holds_the_brake():
+def test_the_integral_acts_only_inside_the_band_or_on_a_stalled_force_and_holds_the_brake():
     design = RateBandDesign()
     law = FixedFuzzyRateController(design)
-    for _ in range(50):
-        law.step(design.band_n + 1, 10_000)
+    for k in range(50):  # outside the band, the force moving by more than stall_n
+        law.step(design.band_n + 1 + (k % 2) * (design.stall_n + 1), 10_000)
+    assert law.integ_acc == 0
+    law.step(design.band_n + 1 + design.stall_n, 10_000)  # moved by exactly stall_n
+    assert law.integ_acc == design.band_n << design.ki_shift
+    law.step(design.band_n + 1 + design.stall_n, 0)  # no request: nothing to hold
     assert law.integ_acc == 0
     for _ in range(50):
         law.step(100, 10_000)
@@ -85,18 +92,30 @@ def test_the_integer_path_has_no_float_operation():
         assert token not in source.replace("//", "")
 
 
+def map_raw(ctl: FixedFuzzyRateController | FloatFuzzyRateController, error_n: int) -> int:
+    """The fuzzy map's voltage at ``error_n`` as the controller's own map gives it."""
+    if isinstance(ctl, FixedFuzzyRateController):
+        return ctl.map.step(error_n)
+    return int(np.round(ctl.fuzzy.voltage_v(error_n) / VOLTAGE.lsb))
+
+
+def integral_raw(ctl: FixedFuzzyRateController | FloatFuzzyRateController) -> int:
+    if isinstance(ctl, FixedFuzzyRateController):
+        return round_shift(ctl.integ_acc, ctl.design.acc_frac)
+    return int(np.round(ctl.integral_v / VOLTAGE.lsb))
+
+
 @pytest.mark.parametrize("cls", [FixedFuzzyRateController, FloatFuzzyRateController])
 def test_a_new_request_is_no_derivative_kick(cls):
     """The prediction differentiates the measured force, not the error: a request step
     at a constant force feeds the map the new error itself (the old error-rate form fed
     it e + 2 x the step: a one-cycle spike at every 10 ms request frame)."""
     ctl = cls()
-    for _ in range(3):  # force 4000 N held, |e| beyond the integral's band: no integral
+    for _ in range(3):  # force 4000 N held
         ctl.step(1000, 5000)
     kicked = ctl.step(1600, 5600)  # the request rises by 600 N, the force stays at 4000 N
-    fresh = cls()
-    fresh.step(1600, 5600)
-    assert kicked == fresh.step(1600, 5600)  # the same as a steady error of 1600 N
+    # the map sees the new error itself, 1600 N (plus the integral of the stalled force)
+    assert kicked == map_raw(ctl, 1600) + integral_raw(ctl)
     moving = cls()
     for force in (4000, 4100):  # the force rising by 100 N per cycle: predicted 2 ms ahead
         out = moving.step(5600 - force, 5600)

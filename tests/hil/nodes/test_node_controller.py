@@ -8,7 +8,8 @@ import argparse
 
 import pytest
 
-from firmware_model.controllers import C_ECU_CONTROLLERS, DEFAULT_CONTROLLER, ECU_CONTROLLERS
+from firmware_model.controllers import (C_ECU_CONTROLLERS, DEFAULT_CONTROLLER, ECU_CONTROLLERS,
+                                        make_ecu_controller)
 from firmware_model.errors import InputError
 from firmware_model.fuzzy_fixed import FixedFuzzyController
 from firmware_model.pi_control import FixedPiController
@@ -31,13 +32,15 @@ def test_the_default_controller_adds_no_flag_and_a_chosen_one_round_trips():
 def test_the_ecu_node_builds_the_chosen_controller():
     from hil.nodes.ecu import EcuNode
 
-    assert isinstance(EcuNode.create(NodeOptions()).task.controller, FixedFuzzyController)
+    assert type(EcuNode.create(NodeOptions()).task.controller) is type(make_ecu_controller(DEFAULT_CONTROLLER))
+    assert isinstance(EcuNode.create(NodeOptions(controller="fuzzy")).task.controller,
+                      FixedFuzzyController)
     assert isinstance(EcuNode.create(NodeOptions(controller="pi")).task.controller,
                       FixedPiController)
 
 
 #: registered controllers without a C twin (the C ECU refuses them)
-NOT_IN_C = sorted(set(ECU_CONTROLLERS) - C_ECU_CONTROLLERS)
+NOT_IN_C = sorted(set(ECU_CONTROLLERS) - set(C_ECU_CONTROLLERS))
 needs_one_not_in_c = pytest.mark.skipif(not NOT_IN_C, reason="every ECU controller runs in C")
 
 

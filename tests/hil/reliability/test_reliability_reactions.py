@@ -7,7 +7,7 @@ import pytest
 
 from firmware_model.com_contract import DriverStatus, EcuState
 from firmware_model.ecu_config import EcuConfig
-from hil.sim.closed_loop import make_controller, run_closed_loop
+from hil.sim.closed_loop import DEFAULT_SIM_CONTROLLER, make_controller, run_closed_loop
 from hil.reliability.loop import FaultLoop
 from hil.reliability.report import EXPERIMENTS, run_experiment
 from hil.sim.metrics import SETTLING_BAND
@@ -38,13 +38,13 @@ def test_fault_free_loop_brakes_to_the_request_and_stays_active(nominal) -> None
     # Without faults the loop is exactly the controller's one-process closed loop of the
     # same command (FaultLoop's default: 10 kN from 10 ms) ...
     command = StepScenario("fault-loop", "10 kN from 0.01 s", 0.7, 0.01, 0.01, level_n=10_000.0)
-    reference = run_closed_loop(command, make_controller("fuzzy-fixed"))
+    reference = run_closed_loop(command, make_controller(DEFAULT_SIM_CONTROLLER))
     assert np.array_equal(nominal.ecu_voltage_raw, reference.voltage_raw[: len(nominal.ecu_voltage_raw)])
     assert np.array_equal(nominal.clamp_force_n, reference.clamp_force_n[: len(nominal.clamp_force_n)])
-    # ... which holds the request within the 2 % settling band from 0.3 s on (the
-    # single-input fuzzy law leaves a steady-state error, ~130 N at 10 kN: see
-    # firmware_model/fuzzy_design.toml)
+    # ... which holds the request within the 2 % settling band from 0.3 s on and, with
+    # the default controller's integral, within 10 N over the last 100 ms
     assert np.max(np.abs(nominal.clamp_force_n[300:] - 10_000)) < SETTLING_BAND * 10_000
+    assert abs(np.mean(nominal.clamp_force_n[-100:]) - 10_000) < 10.0
     assert (nominal.corner_driver_status[10:] == DriverStatus.ACTIVE).all()
 
 

@@ -13,6 +13,7 @@ from collections import Counter
 import pytest
 
 from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.fuzzy_rate import FixedFuzzyRateController
 from firmware_model.fuzzy_tables import table_to_json
 from hil.cli import main
 from hil.logs.reader import read_log
@@ -49,7 +50,8 @@ def _most_used_entry(log_path: Path) -> int:
             used[base.trace(error_raw)["table_index"]] += 1
             return base.step(error_raw)
 
-    replay_into_ecu(read_log(log_path), controller=Recording())
+    law = FixedFuzzyRateController(table_controller=Recording())  # type: ignore[arg-type]
+    assert replay_into_ecu(read_log(log_path), controller=law).mismatches == 0  # the logs' law
     return used.most_common(1)[0][0]
 
 
@@ -71,6 +73,21 @@ def test_changed_firmware_table_exits_1_with_first_mismatches(tmp_path: Path) ->
     assert first["time_s"] is not None and first["cycle"] is not None
     assert set(first["expected"]) >= {"VoltageCmd_MotorVoltage", "VoltageCmd_Counter", "_data"}
     assert first["expected"]["VoltageCmd_MotorVoltage"] != first["actual"]["VoltageCmd_MotorVoltage"]
+
+
+def test_a_log_of_another_controller_replays_identically_with_its_controller(tmp_path: Path) -> None:
+    # recorded with the paper's law: different from the ECU's default, the same with --controller
+    log = tmp_path / "fuzzy.asc"
+    run = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--scenario", "paper-fig7",
+                          "--duration", "0.3", "--controller", "fuzzy", "--quiet", "--log", str(log)],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert _cli(str(log), "--into", "ecu").returncode == 1
+    done = _cli(str(log), "--into", "ecu", "--controller", "fuzzy")
+    assert done.returncode == 0 and "IDENTICAL" in done.stdout, done.stdout + done.stderr
+    wrong = _cli(str(log), "--into", "plant", "--controller", "fuzzy")
+    assert wrong.returncode == 2
+    assert wrong.stderr.strip() == "emb-hil: error: --controller fuzzy: applies to --into ecu only"
 
 
 def test_replay_into_plant_exits_0(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -10,7 +10,9 @@ from pathlib import Path
 import can
 import pytest
 
+from firmware_model.controllers import DEFAULT_CONTROLLER
 from firmware_model.fuzzy_fixed import FixedFuzzyController
+from firmware_model.fuzzy_rate import FixedFuzzyRateController
 from hil.logs.reader import LOG_FORMATS, read_log
 from hil.replay.reference_logs import frame_digest, reference_logs
 from hil.replay.cycles import split_cycles
@@ -49,6 +51,12 @@ def test_reference_log_replays_identically_into_the_ecu(entry: dict, path: Path)
     assert report.mismatches == 0 and report.exit_code == 0, report.format_text()
 
 
+def _logs_law(table_law: object) -> FixedFuzzyRateController:
+    """The reference logs' controller (the manifest's, the ECU's default) on ``table_law``."""
+    assert {entry["controller"] for entry, _ in REFERENCE} == {DEFAULT_CONTROLLER} == {"fuzzy-rate"}
+    return FixedFuzzyRateController(table_controller=table_law)  # type: ignore[arg-type]
+
+
 def _most_used_table_index(log_path: Path) -> int:
     base = FixedFuzzyController.load()
     used: Counter[int] = Counter()
@@ -59,7 +67,8 @@ def _most_used_table_index(log_path: Path) -> int:
             return base.step(error_raw)
 
     rule = "aligned" if log_path == REALTIME else "sequence"
-    replay_into_ecu(read_log(log_path), controller=Recording(), cycle_rule=rule)
+    report = replay_into_ecu(read_log(log_path), controller=_logs_law(Recording()), cycle_rule=rule)
+    assert report.mismatches == 0  # the recording law is the logs' law
     return used.most_common(1)[0][0]
 
 
@@ -71,7 +80,7 @@ def test_one_lsb_change_of_one_table_entry_is_caught() -> None:
     values = list(table.values)
     values[index] += one_output_lsb
     changed = FixedFuzzyController(dataclasses.replace(table, values=tuple(values)))
-    report = replay_into_ecu(read_log(FIG7), controller=changed)
+    report = replay_into_ecu(read_log(FIG7), controller=_logs_law(changed))
     assert report.exit_code == 1 and report.mismatches > 0
     first = report.first_mismatches(1)[0]
     assert first.frame == "ECU_VoltageCmd" and "VoltageCmd_MotorVoltage" in first.differing
@@ -88,7 +97,7 @@ def test_one_lsb_change_is_caught_in_a_realtime_log_with_the_aligned_rule() -> N
     changed = FixedFuzzyController(dataclasses.replace(table, values=tuple(values)))
     log = read_log(REALTIME)
     assert replay_into_ecu(log, cycle_rule="aligned").mismatches == 0
-    report = replay_into_ecu(log, controller=changed, cycle_rule="aligned")
+    report = replay_into_ecu(log, controller=_logs_law(changed), cycle_rule="aligned")
     assert report.mismatches > 0
     assert report.to_dict()["aligned"]["trials"] > 0
 
@@ -97,7 +106,7 @@ def test_the_shipped_table_unchanged_in_memory_still_matches() -> None:
     # the control for the test above: a rebuilt controller with the same values matches
     table = FixedFuzzyController.load().table
     same = FixedFuzzyController(dataclasses.replace(table, values=tuple(table.values)))
-    assert replay_into_ecu(read_log(FIG7), controller=same).mismatches == 0
+    assert replay_into_ecu(read_log(FIG7), controller=_logs_law(same)).mismatches == 0
 
 
 @pytest.mark.parametrize("suffix", sorted(LOG_FORMATS))

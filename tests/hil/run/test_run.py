@@ -79,14 +79,14 @@ def test_lockstep_voltage_frames_are_byte_identical_across_runs_and_to_closed_lo
 
 
 def test_lockstep_voltages_equal_emb_hil_sim_with_the_fixed_point_controller(lockstep_runs):
-    """The literal `emb-hil sim` loop (ForceErrorCycle + FixedFuzzyController, no COM)."""
+    """The literal `emb-hil sim` loop (ForceErrorCycle + the default controller, no COM)."""
     from firmware_model.com_contract import ECU_VOLTAGE_CMD, load_contract
-    from firmware_model.fuzzy_fixed import FixedFuzzyController
+    from firmware_model.controllers import make_ecu_controller
     from hil.sim.closed_loop import ForceErrorCycle
 
     layout = load_contract().frame(ECU_VOLTAGE_CMD)
     scenario = dataclasses.replace(get_scenario(SCENARIO), duration_s=DURATION_S)
-    sim = run_closed_loop(scenario, ForceErrorCycle(FixedFuzzyController.load()))
+    sim = run_closed_loop(scenario, ForceErrorCycle(make_ecu_controller()))
     asc = lockstep_runs[0][0][0]
     bus = [layout.unpack(d)["VoltageCmd_MotorVoltage"] for d in _voltage_payloads(asc)]
     assert bus == [int(v) for v in sim.voltage_raw]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from firmware_model.scaling import CLAMP_FORCE, VOLTAGE
-from hil.sim.closed_loop import (CycleInputs, ForceErrorCycle, cycle_time_s, make_controller,
+from hil.sim.closed_loop import (DEFAULT_SIM_CONTROLLER, CycleInputs, ForceErrorCycle, cycle_time_s, make_controller,
                              measured_force_raw, run_closed_loop, vcu_every_cycles)
 from hil.scenarios import SCENARIOS, get_scenario
 from plant.corner import BrakeCorner
@@ -126,7 +126,7 @@ def test_other_rate_runs_with_the_vcu_still_every_10_ms(corner):
 def test_full_ecu_task_plugged_into_the_loop_reproduces_the_controller_voltages(corner):
     """The ECU task (COM, E2E, state machine) adds no change to the voltage sequence."""
     scenario = get_scenario("release")
-    bare = run_closed_loop(scenario, make_controller("fuzzy-fixed"), corner)
+    bare = run_closed_loop(scenario, make_controller(DEFAULT_SIM_CONTROLLER), corner)
     full = run_closed_loop(scenario, make_controller("ecu"), corner)
     assert np.array_equal(bare.voltage_raw, full.voltage_raw)
     assert np.count_nonzero(full.voltage_raw) > 100
@@ -143,6 +143,6 @@ def test_the_full_ecu_is_calibrated_to_the_brake_of_the_run(tmp_path):
     other = tmp_path / "gap030.toml"
     other.write_text(text.replace("pad_gap_m = 0.37e-3", "pad_gap_m = 0.30e-3"))
     scenario = get_scenario("step")
-    bare = run_closed_loop(scenario, make_controller("fuzzy-fixed"), BrakeCorner(load_params(other)))
+    bare = run_closed_loop(scenario, make_controller(DEFAULT_SIM_CONTROLLER), BrakeCorner(load_params(other)))
     full = run_closed_loop(scenario, make_controller("ecu", str(other)), BrakeCorner(load_params(other)))
     assert np.array_equal(bare.voltage_raw, full.voltage_raw)  # never FAULT, same commands

@@ -39,7 +39,7 @@ def test_ecu_c_in_sim_stays_the_table_controller():
     assert type(make_controller("ecu-c").task.controller) is type(make_ecu_controller(DEFAULT_CONTROLLER))
 
 
-@pytest.mark.parametrize("controller", sorted(C_ECU_CONTROLLERS - {DEFAULT_CONTROLLER}))
+@pytest.mark.parametrize("controller", sorted(set(C_ECU_CONTROLLERS) - {DEFAULT_CONTROLLER}))
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_the_c_ecu_with_each_controller_closes_the_loop_with_identical_frames(name, controller):
     frames, voltages = {}, {}
