@@ -1,0 +1,112 @@
+"""The clamp-force estimator: the calibration before an anchor, the anchor and the slope
+learned from healthy samples, a new application forgets them, integers only."""
+
+from __future__ import annotations
+
+import inspect
+import re
+
+import pytest
+
+from firmware_model.force_estimator import (FORCE_MAX_RAW, SLOPE_FRAC, EstimatorConfig,
+                                            ForceEstimator, table_slope_q)
+from firmware_model.stiffness_table import default_table
+
+
+@pytest.fixture(scope="module")
+def table():
+    return default_table()
+
+
+def contact_raw(table) -> int:
+    """The first table position with force (the nominal contact point)."""
+    x = table.origin_raw
+    while table.force_raw(x) == 0:
+        x += 1
+    return x
+
+
+def test_before_any_sample_the_estimate_is_the_calibration(table):
+    est = ForceEstimator(table)
+    x = contact_raw(table) + 800
+    assert est.estimate_raw(x) == table.force_raw(x) > 5000
+
+
+def test_a_softer_brake_with_another_contact_point_is_learned_from_two_samples(table):
+    # a brake 30 % softer than the calibration, touching 50 um later
+    nominal_slope = table_slope_q(table, contact_raw(table) + 500) / (1 << SLOPE_FRAC)
+    k, x0 = 0.7 * nominal_slope, contact_raw(table) + 500
+
+    def force(x: int) -> int:
+        return round(k * (x - x0))
+
+    est = ForceEstimator(table)
+    for x in (x0 + 100, x0 + 400):  # 0.7 kN and 2.9 kN: 1 kN apart at least
+        est.learn(x, force(x))
+    assert est.slope_learned
+    for x in (x0 + 400, x0 + 900, x0 + 1500):  # up to 12 kN, extrapolated
+        assert abs(est.estimate_raw(x) - force(x)) <= 2
+    # the calibration alone would be 30 % and a contact point off
+    assert abs(table.force_raw(x0 + 1500) - force(x0 + 1500)) > 4000
+
+
+def test_the_estimate_passes_through_the_last_healthy_sample(table):
+    est = ForceEstimator(table)
+    x = contact_raw(table) + 700
+    est.learn(x, 6000)
+    assert est.estimate_raw(x) == 6000  # anchored, slope still the table's
+    assert est.estimate_raw(x + 10) == 6000 + round(table_slope_q(table, x) * 10 / (1 << SLOPE_FRAC))
+
+
+def test_samples_below_contact_and_a_force_against_the_spindle_teach_nothing(table):
+    est = ForceEstimator(table)
+    cfg = est.config
+    est.learn(contact_raw(table) + 10, cfg.contact_min_n - 1)
+    assert not est.have_anchor
+    x = contact_raw(table) + 700
+    est.learn(x, 8000)
+    est.learn(x + 50, 8000 - 2 * cfg.learn_min_delta_n)  # further in, 2 kN less: not a slope
+    assert not est.slope_learned and est.anchor_force_raw == 8000 - 2 * cfg.learn_min_delta_n
+
+
+def test_a_new_application_forgets_anchor_and_slope(table):
+    est = ForceEstimator(table)
+    x = contact_raw(table) + 300
+    est.learn(x, 1000)
+    est.learn(x + 300, 4000)
+    assert est.have_anchor and est.slope_learned
+    est.start_application()
+    assert (est.have_anchor, est.slope_learned) == (0, 0)
+    assert est.estimate_raw(x + 300) == table.force_raw(x + 300)
+
+
+def test_later_slopes_are_averaged_in(table):
+    est = ForceEstimator(table, EstimatorConfig(slope_filter_log2=2))
+    x = contact_raw(table) + 300
+    est.learn(x, 1000)
+    est.learn(x + 100, 2000)  # 10 N per LSB
+    first = est.slope_q
+    assert first == 10 << SLOPE_FRAC
+    est.learn(x + 200, 4000)  # 20 N per LSB: a quarter of the difference taken
+    assert est.slope_q == first + ((20 << SLOPE_FRAC) - first) // 4
+
+
+@pytest.mark.parametrize("spindle_raw", [-30_000, 30_000, -(1 << 15), (1 << 15) - 1])
+def test_any_position_gives_a_force_in_the_signal_range(table, spindle_raw):
+    est = ForceEstimator(table)
+    est.learn(contact_raw(table) + 500, 5000)
+    assert 0 <= est.estimate_raw(spindle_raw) <= FORCE_MAX_RAW
+
+
+@pytest.mark.parametrize("field,value", [("contact_min_n", 0), ("learn_min_delta_n", 30_000),
+                                         ("slope_filter_log2", 9), ("contact_min_n", True)])
+def test_a_bad_calibration_is_refused(field, value):
+    with pytest.raises(ValueError, match=field):
+        EstimatorConfig(**{field: value})
+
+
+def test_the_integer_path_has_no_float_operation():
+    for method in (ForceEstimator.learn, ForceEstimator.estimate_raw, table_slope_q):
+        source = inspect.getsource(method)
+        for pattern in (r"\bfloat\b", r" / ", r"\bmath\.", r"(?<![\w])round\("):
+            assert not re.search(pattern, source), (method.__name__, pattern)
