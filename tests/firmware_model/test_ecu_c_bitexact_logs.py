@@ -16,7 +16,7 @@ from firmware_model.com_contract import ECU_VOLTAGE_CMD, load_contract  # noqa: 
 from firmware_model.ecu import ECU_INPUTS, ECU_OUTPUTS, EcuTask  # noqa: E402
 from firmware_model.ecu_c import CEcuTask  # noqa: E402
 from firmware_model.ecu_c_check import state_differences  # noqa: E402
-from firmware_model.fuzzy_fixed import FixedFuzzyController  # noqa: E402
+from firmware_model.controllers import make_ecu_controller  # noqa: E402
 from hil.logs.reader import LoggedFrame, read_log  # noqa: E402
 from hil.replay import ecu as replay_ecu  # noqa: E402
 from hil.replay.cycles import classify, split_cycles  # noqa: E402
@@ -26,7 +26,7 @@ REFERENCE = reference_logs()  # (manifest entry, path) per log
 IDS = [entry["file"] for entry, _ in REFERENCE]
 
 
-def _per_cycle_inputs(path, rule: str) -> list[list[LoggedFrame]]:
+def _per_cycle_inputs(path, rule: str, controller: str) -> list[list[LoggedFrame]]:
     """The input frames of each task cycle as the Python replay settles them (for the
     aligned rule: the assignment its search found for the Python task)."""
     contract = load_contract()
@@ -38,7 +38,7 @@ def _per_cycle_inputs(path, rule: str) -> list[list[LoggedFrame]]:
     if rule != "aligned":
         return [list(inputs) for inputs in split.inputs]
     aligner = replay_ecu._Aligner(frames, split, mark, input_ids)
-    _outs, fed, _left = aligner.run(EcuTask(FixedFuzzyController.load()))
+    _outs, fed, _left = aligner.run(EcuTask(make_ecu_controller(controller)))
     cycles, carry = [], []
     for k, inputs in enumerate(split.inputs):
         queue = carry + list(inputs)
@@ -49,10 +49,11 @@ def _per_cycle_inputs(path, rule: str) -> list[list[LoggedFrame]]:
 
 @pytest.mark.parametrize(("entry", "path"), REFERENCE, ids=IDS)
 def test_python_and_c_send_the_same_frames_every_cycle(entry: dict, path) -> None:
-    cycles = _per_cycle_inputs(path, entry["ecu_cycle_rule"])
+    cycles = _per_cycle_inputs(path, entry["ecu_cycle_rule"], entry["controller"])
     assert len(cycles) == entry["cycles"]
-    controller = FixedFuzzyController.load()
-    py, c = EcuTask(controller), CEcuTask(controller)
+    # the log's controller (the manifest's); each task its own controller object
+    py = EcuTask(make_ecu_controller(entry["controller"]))
+    c = CEcuTask(make_ecu_controller(entry["controller"]))
     sent = 0
     for k, inputs in enumerate(cycles):
         rx = replay_ecu._rx(inputs)
@@ -75,7 +76,7 @@ def test_the_c_ecu_reproduces_the_logged_outputs(entry: dict, path) -> None:
     rule = entry["ecu_cycle_rule"]
     split = split_cycles(frames, mark_id=mark, input_ids=input_ids,
                          rule="sequence" if rule == "aligned" else rule)
-    task = CEcuTask(FixedFuzzyController.load())
+    task = CEcuTask(make_ecu_controller(entry["controller"]))
     if rule == "aligned":
         outs, _fed, _left = replay_ecu._Aligner(frames, split, mark, input_ids).run(task)
     else:
