@@ -49,12 +49,20 @@ typedef struct {
     uint32_t driver_watchdog_fault_frames; uint32_t driver_watchdog_window_frames;
     uint32_t force_gradient_max_n_per_cycle; uint32_t stiffness_tolerance_n;
     uint32_t stiffness_tolerance_rel_log2; uint32_t stiffness_fault_checks;
+    uint32_t estimator_contact_min_n; uint32_t estimator_learn_min_delta_n;
+    uint32_t estimator_slope_filter_log2; uint32_t estimator_max_step_raw;
+    uint32_t estimator_motor_state_max_age_cycles;
 } ecu_config_t;
 
 typedef struct { uint16_t kp_num; uint8_t kp_shift; uint16_t ki_num; uint8_t acc_frac; } pi_gains_t;
 typedef struct { int32_t integ_acc; } pi_state_t;
 typedef struct { uint8_t rate_shift; uint16_t band_n; uint8_t ki_shift; uint8_t acc_frac; uint16_t stall_n; } fuzzy_rate_design_t;
 typedef struct { int32_t integ_acc; int32_t prev_force_raw; uint8_t have_prev; } fuzzy_rate_state_t;
+
+typedef struct {
+    uint8_t have_anchor; int32_t anchor_pos_raw; int32_t anchor_force_raw; uint8_t slope_learned;
+    int32_t slope_q; int32_t learn_pos_raw; int32_t learn_force_raw;
+} force_estimator_t;
 
 typedef struct {
     ecu_config_t config; const fuzzy_table_t *fuzzy; const stiffness_table_t *stiffness;
@@ -92,6 +100,8 @@ typedef struct {
     uint32_t request_valid_run; uint32_t request_needed_run; uint32_t degraded_cycles;
     int16_t voltage_raw; uint8_t drive_enable; uint32_t saturation_count;
     pi_state_t pi; fuzzy_rate_state_t fuzzy_rate;
+    force_estimator_t estimator; uint8_t force_estimated; int32_t estimated_force_raw;
+    int32_t spindle_raw; uint8_t have_spindle; uint8_t spindle_jump;
     ...;
 } ecu_state_t;
 
@@ -100,7 +110,8 @@ typedef struct {
     uint8_t flt_motor_state_timeout; uint8_t flt_motor_state_invalid; uint8_t flt_driver_fault;
     uint8_t flt_driver_watchdog; uint8_t flt_request_timeout; uint8_t flt_request_invalid;
     uint8_t voltage_saturated; uint8_t flt_force_rate; uint8_t flt_force_plausibility;
-    uint8_t flt_actuator_lost; uint16_t clamp_force_raw; uint16_t force_request_raw;
+    uint8_t flt_actuator_lost; uint8_t force_estimated; uint16_t clamp_force_raw;
+    uint16_t force_request_raw;
 } ecu_io_status_t;
 
 #define ECU_MAX_TX_FRAMES 2

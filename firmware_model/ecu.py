@@ -9,6 +9,23 @@ State machine (docs/contract.md draws it). Transitions are evaluated once per cy
 in this order, each on the state left by the previous one (so INIT -> READY -> ACTIVE
 can happen in one cycle):
 
+0. Estimated braking (:mod:`firmware_model.force_estimator`), checked first:
+
+   * ACTIVE/DEGRADED -> DEGRADED on the estimate (``force_estimated``, Status_ForceEstimated):
+     the clamp force is lost (transition 1's timeout) or the sensor failed (the latched
+     stiffness failure) while the request is qualified and non-zero and in use, the
+     estimator has an anchor learned in this application (a healthy sample with at
+     least ``estimator_contact_min_n``) and the actuator is trusted
+     (:meth:`EcuTask.actuator_trusted`: a valid MotorState at most
+     ``estimator_motor_state_max_age_cycles`` (12) old, no driver FAULT, no lost
+     actuator, the spindle moved at most ``estimator_max_step_raw`` since the last
+     frame). A corner that goes silent (killed) is FAULT when its MotorState is overdue. The controller then works on the VCU's request and the force the spindle
+     position gives (updated with every MotorState, 10 ms); Status_ClampForce reports it.
+   * DEGRADED on the estimate -> FAULT: the actuator no longer trusted, or the request
+     withdrawn (0 N) or lost (timeout). Nothing else leaves it: a sensor that comes back
+     is not trusted again within the application.
+
+   Without an anchor (a sensor lost in the air gap) transition 1 applies as before.
 1. READY/ACTIVE/DEGRADED -> FAULT: sensors not healthy, i.e. no valid and plausible
    CORNER_ClampForce for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState
    for ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT; or
@@ -60,7 +77,10 @@ Safety monitors on the inputs (calibration and reasons in ecu_config.py):
 The request is qualified by its first valid frame, and again by the recovery run
 after a timeout. INIT, READY and FAULT send 0 V, DriveEnable 0; ACTIVE runs the
 controller on (request - force); DEGRADED on the held request
-(``degraded_hold_cycles``), then on a request ramped down to 0 N.
+(``degraded_hold_cycles``), then on a request ramped down to 0 N; DEGRADED on the
+estimate on (request - estimated force). The estimator learns from every MotorState
+cycle with an accepted force that passed the stiffness check while a request is in
+use, and starts afresh when the request leaves 0 N.
 
 Start-up: with valid sensor and request frames from cycle 0 on, the ECU is ACTIVE in
 cycle 0 and its cycle-0 ECU_VoltageCmd carries controller.step(request - force).
@@ -86,6 +106,7 @@ from firmware_model.com_contract import (
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.ecu_status import LATCHED_SIGNALS, status_signals
 from firmware_model.fault_recovery import FaultRecovery
+from firmware_model.force_estimator import ForceEstimator
 from firmware_model.frames import CanFrame
 from firmware_model.plausibility import force_gradient_plausible
 from firmware_model.scaling import VOLTAGE
@@ -181,6 +202,13 @@ class EcuTask:
         self.stiffness_errors = 0  # failed stiffness checks since reset
         self.force_sensor_failed = False  # latched: stiffness_fault_checks failed in a row
         self.model_force_raw = 0  # force implied by the last checked spindle position, 1 N
+        # estimated braking: the estimator, learning while the force sensor is healthy
+        self.estimator = ForceEstimator(self.stiffness, cfg)
+        self.force_estimated = False  # DEGRADED on the estimated force (until FAULT)
+        self.estimated_force_raw = 0  # the estimate at the last valid spindle position, 1 N
+        self.spindle_raw = 0  # spindle position of the last valid MotorState, 0.1 um
+        self._have_spindle = False
+        self._spindle_jump = False  # this cycle's MotorState moved beyond estimator_max_step_raw
         self.request_last_valid_raw = 0  # last valid VCU request, 1 N
         self.request_in_use_raw = 0  # the request the controller works on, 1 N
         self.request_qualified = False
@@ -259,6 +287,15 @@ class EcuTask:
         stiffness_ok = True
         if motor.values is not None and accepted:
             stiffness_ok = self._check_stiffness(motor.values["MotorState_SpindlePos"])
+        self._spindle_jump = False
+        if motor.values is not None:
+            spindle_raw = motor.values["MotorState_SpindlePos"]
+            self._spindle_jump = self._have_spindle and abs(spindle_raw - self.spindle_raw) > cfg.estimator_max_step_raw
+            self.spindle_raw, self._have_spindle = spindle_raw, True
+            if self.force_estimated:
+                self.estimated_force_raw = self.estimator.estimate_raw(spindle_raw)
+            elif accepted and stiffness_ok and self.request_in_use_raw > 0 and not self.force_sensor_failed:
+                self.estimator.learn(spindle_raw, self.force_raw)  # a healthy sample of the application
         self._motor_ok_frame = motor.values is not None and stiffness_ok and self.driver_status not in (
             DriverStatus.FAULT, DriverStatus.WATCHDOG)
         # this cycle's evidence for a recovery run: +1 counts, -1 restarts, 0 neither (a
@@ -304,6 +341,12 @@ class EcuTask:
         return False
 
     @property
+    def believed_force_raw(self) -> int:
+        """The clamp force the controller works on, 1 N: the last accepted measurement,
+        or the estimate while DEGRADED on it."""
+        return self.estimated_force_raw if self.force_estimated else self.force_raw
+
+    @property
     def force_timed_out(self) -> bool:
         """No accepted (valid and plausible) clamp force for ``force_timeout_cycles``."""
         return self.force_age_cycles >= self.config.force_timeout_cycles
@@ -335,10 +378,41 @@ class EcuTask:
         return {name: ch.total_rate_errors for name, ch in self._com.rx.items()}
 
     # ------------------------------------------------------------------ state machine
+    def actuator_trusted(self) -> bool:
+        """What estimated braking needs besides the force: a valid MotorState at most
+        ``estimator_motor_state_max_age_cycles`` old, no driver FAULT, no lost actuator,
+        the spindle position plausible (this cycle's frame, if any, moved at most
+        ``estimator_max_step_raw``)."""
+        motor = self.rx[CORNER_MOTOR_STATE]
+        return (motor.cycles_since_valid <= self.config.estimator_motor_state_max_age_cycles
+                and self.driver_status != DriverStatus.FAULT
+                and not self.actuator_lost() and not self._spindle_jump)
+
+    def _can_estimate(self, state: EcuState) -> bool:
+        """The force signal is lost or failed while braking on a trusted actuator with an
+        estimate learned in this application: DEGRADED on the estimate, not FAULT."""
+        return (state in (EcuState.ACTIVE, EcuState.DEGRADED) and self.request_qualified
+                and self.request_in_use_raw > 0 and self.request_last_valid_raw > 0
+                and bool(self.estimator.have_anchor) and self.actuator_trusted()
+                and (self.force_timed_out or self.force_sensor_failed))
+
     def _transition(self) -> None:
         healthy = self.sensors_healthy()
         state = self.state
-        if state in (EcuState.READY, EcuState.ACTIVE, EcuState.DEGRADED) and (
+        if self.force_estimated and not (self.actuator_trusted() and self.request_qualified
+                                         and self.request_last_valid_raw > 0):
+            # the estimate is no longer trusted, or the VCU withdrew the request
+            state = EcuState.FAULT
+            self.force_estimated = False
+            self.fault_actuator_lost = self.actuator_lost()
+            self.recovery.enter(self.cycle)
+        elif self.force_estimated:
+            pass  # DEGRADED on the estimate until FAULT
+        elif self._can_estimate(state):
+            state = EcuState.DEGRADED
+            self.force_estimated = True
+            self.estimated_force_raw = self.estimator.estimate_raw(self.spindle_raw)
+        elif state in (EcuState.READY, EcuState.ACTIVE, EcuState.DEGRADED) and (
             not healthy or self.actuator_lost() or self.force_sensor_failed
         ):
             state = EcuState.FAULT
@@ -363,7 +437,7 @@ class EcuTask:
             state = EcuState.DEGRADED
             self.degraded_cycles = 0
             self.request_in_use_raw = self.request_last_valid_raw
-        elif state == EcuState.DEGRADED and self.request_qualified:
+        elif state == EcuState.DEGRADED and self.request_qualified and not self.force_estimated:
             state = EcuState.ACTIVE
         self.state = state
 
@@ -388,7 +462,9 @@ class EcuTask:
     def _control(self) -> None:
         cfg = self.config
         state = self.state
-        if state == EcuState.ACTIVE:
+        if state == EcuState.ACTIVE or self.force_estimated:
+            if self.request_in_use_raw == 0 and self.request_last_valid_raw > 0 and not self.force_estimated:
+                self.estimator.start_application()  # the request leaves 0 N
             self.request_in_use_raw = self.request_last_valid_raw
         elif state == EcuState.DEGRADED:
             if self.degraded_cycles >= cfg.degraded_hold_cycles:
@@ -399,7 +475,7 @@ class EcuTask:
             self.voltage_raw = 0
             self.drive_enable = 0
             return
-        voltage_raw = int(controller_step(self.controller, self.request_in_use_raw - self.force_raw,
+        voltage_raw = int(controller_step(self.controller, self.request_in_use_raw - self.believed_force_raw,
                                           self.request_in_use_raw))
         if voltage_raw > VOLTAGE.valid_max or voltage_raw < VOLTAGE.valid_min:
             voltage_raw = VOLTAGE.valid_max if voltage_raw > 0 else VOLTAGE.valid_min

@@ -75,6 +75,10 @@ C_CONTROLLER_KINDS: dict[type, int] = {
 _CONTROLLER_STATE = {0: ("", ()), 1: ("pi", ("integ_acc",)),
                      2: ("fuzzy_rate", ("integ_acc", "prev_force_raw", "have_prev"))}
 
+#: the estimator's state, the same names in ForceEstimator and force_estimator_t
+ESTIMATOR_FIELDS = ("have_anchor", "anchor_pos_raw", "anchor_force_raw", "slope_learned", "slope_q",
+                    "learn_pos_raw", "learn_force_raw")
+
 NOT_BUILT = ("the C ECU is not built: no C compiler at install "
              "(reinstall with a C compiler: pip install -e .)")
 STALE = ("the C ECU is stale: firmware_model/c changed since firmware_model._ecu_c was built "
@@ -99,6 +103,7 @@ _STATUS_FIELDS = {
     "Status_FltDriverFault": "flt_driver_fault",
     "Status_FltDriverWatchdog": "flt_driver_watchdog",
     "Status_FltActuatorLost": "flt_actuator_lost",
+    "Status_ForceEstimated": "force_estimated",
     "Status_FltRequestTimeout": "flt_request_timeout",
     "Status_ClampForce": "clamp_force_raw",
     "Status_ForceRequest": "force_request_raw",
@@ -416,6 +421,28 @@ class CEcuTask:
     @property
     def model_force_raw(self) -> int:
         return self._s.model_force_raw
+
+    @property
+    def force_estimated(self) -> bool:
+        return bool(self._s.force_estimated)
+
+    @property
+    def estimated_force_raw(self) -> int:
+        return self._s.estimated_force_raw
+
+    @property
+    def believed_force_raw(self) -> int:
+        return self.estimated_force_raw if self.force_estimated else self.force_raw
+
+    @property
+    def spindle_raw(self) -> int:
+        return self._s.spindle_raw
+
+    @property
+    def estimator_state(self) -> dict[str, int]:
+        """The estimator's fields (firmware_model.force_estimator.ForceEstimator's names)."""
+        e = self._s.estimator
+        return {name: int(getattr(e, name)) for name in ESTIMATOR_FIELDS}
 
     @property
     def request_last_valid_raw(self) -> int:

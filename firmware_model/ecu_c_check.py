@@ -35,7 +35,7 @@ from firmware_model.com_contract import (
     load_contract,
 )
 from firmware_model.ecu import EcuTask, RawController
-from firmware_model.ecu_c import CEcuTask, python_controller_state
+from firmware_model.ecu_c import ESTIMATOR_FIELDS, CEcuTask, python_controller_state
 from firmware_model.ecu_config import EcuConfig
 from firmware_model.frames import CanFrame
 from firmware_model.controllers import make_ecu_controller
@@ -225,10 +225,13 @@ def state_differences(py: EcuTask, c: CEcuTask) -> list[str]:
              "fault_latched", "fault_actuator_lost", "force_valid_run", "force_age_cycles",
              "force_timed_out", "driver_status", "driver_watchdog_reports", "model_force_raw",
              "request_last_valid_raw", "request_in_use_raw", "request_qualified",
-             "request_valid_run", "degraded_cycles", "rate_errors")
+             "request_valid_run", "degraded_cycles", "rate_errors", "force_estimated",
+             "estimated_force_raw", "spindle_raw")
     diffs = [n for n in names if getattr(py, n) != getattr(c, n)]
     if py.actuator_lost() != c.actuator_lost():
         diffs.append("actuator_lost()")
+    if {n: int(getattr(py.estimator, n)) for n in ESTIMATOR_FIELDS} != c.estimator_state:
+        diffs.append("estimator")
     # the controller's state: both tasks reset it on READY -> ACTIVE, the only way into
     # the running states; outside them the Python task keeps it over a power-on reset
     if py.state in (EcuState.ACTIVE, EcuState.DEGRADED) and (

@@ -46,6 +46,21 @@ force_gradient_max_n_per_cycle  1500     largest plausible clamp-force change pe
                                          cycle (N/cycle = kN/s, 1..50 000); a step larger
                                          than this x cycles since the last accepted sample
                                          rejects the sample; see below
+estimator_contact_min_n          500     estimated braking (firmware_model.force_estimator):
+                                         a healthy sample anchors the estimate from this
+                                         force on (N, 1..50 000; 50 000, the signal's
+                                         top: practically never, no estimated braking)
+estimator_learn_min_delta_n     1000     two healthy samples this far apart in force give
+                                         the stiffness slope (N, 1..20 000)
+estimator_slope_filter_log2        2     later slopes averaged in with weight 2^-this (1..8)
+estimator_max_step_raw          2000     a spindle position moving more than this between
+                                         two MotorState frames is implausible (0.1 um per
+                                         10 ms, 1..60 000; 2000 = 20 mm/s, above the
+                                         drive's top speed): estimated braking ends in FAULT
+estimator_motor_state_max_age_    12     estimated braking needs a valid MotorState at most
+cycles                                   this many cycles old (one 10 ms period + 2 of
+                                         jitter: a lost frame, or a silent corner, ends it
+                                         in FAULT; 1..1000)
 ==============================  =======  ==============================================
 
 Reasons for the safety-monitor values:
@@ -124,6 +139,11 @@ _MAX = {
     "stiffness_tolerance_n": 50_000,
     "stiffness_tolerance_rel_log2": 16,
     "stiffness_fault_checks": 10,
+    "estimator_contact_min_n": 50_000,
+    "estimator_learn_min_delta_n": 20_000,
+    "estimator_slope_filter_log2": 8,
+    "estimator_max_step_raw": 60_000,
+    "estimator_motor_state_max_age_cycles": 1000,
 }
 
 
@@ -149,6 +169,11 @@ class EcuConfig:
     stiffness_tolerance_n: int = 1000
     stiffness_tolerance_rel_log2: int = 3
     stiffness_fault_checks: int = 2
+    estimator_contact_min_n: int = 500
+    estimator_learn_min_delta_n: int = 1000
+    estimator_slope_filter_log2: int = 2
+    estimator_max_step_raw: int = 2000
+    estimator_motor_state_max_age_cycles: int = 12
 
     def __post_init__(self) -> None:
         for f in fields(self):

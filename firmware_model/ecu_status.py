@@ -6,8 +6,8 @@ Two kinds of signal (raw values, the DBC's layout):
   frame in which the event happened (an E2E or range error, a rate error, a rejected
   or implausible force, a saturated voltage), cleared after each status frame;
 * *state* signals: the ECU state, the timeouts and driver reports as they are in the
-  cycle of the frame, the believed clamp force and the request in use (1 N, saturated
-  to the signal's 0..50 000).
+  cycle of the frame, whether the ECU brakes on the estimated force, the believed clamp force (the
+  estimate then) and the request in use (1 N, saturated to the signal's 0..50 000).
 """
 
 from __future__ import annotations
@@ -42,7 +42,8 @@ def status_signals(task: Any, latched: dict[str, int]) -> dict[str, int]:
         Status_FltDriverWatchdog=int(task.driver_status == DriverStatus.WATCHDOG),
         Status_FltActuatorLost=int(task.actuator_lost() or task.fault_actuator_lost),
         Status_FltRequestTimeout=int(rx[VCU_BRAKE_REQUEST].timed_out),
-        Status_ClampForce=min(task.force_raw, CLAMP_FORCE.valid_max),
+        Status_ForceEstimated=int(task.force_estimated),
+        Status_ClampForce=min(task.believed_force_raw, CLAMP_FORCE.valid_max),
         Status_ForceRequest=min(task.request_in_use_raw, CLAMP_FORCE.valid_max),
     )
     return signals

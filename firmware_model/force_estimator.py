@@ -8,17 +8,18 @@ parts differ by +-30 % in stiffness. So the estimator learns both on the brake i
 drives, from the healthy samples of the present application:
 
 * **anchor**: the last healthy sample (spindle position, measured force) with at
-  least ``contact_min_n`` of force: the estimate passes through it exactly;
+  least ``estimator_contact_min_n`` of force (:class:`firmware_model.ecu_config.EcuConfig`
+  holds the estimator's calibration): the estimate passes through it exactly;
 * **slope** (N per position LSB): starts at the calibration table's slope at the
   anchor and is replaced by the measured one, (F_k - F_j) / (x_k - x_j), whenever two
-  healthy samples of the application are at least ``learn_min_delta_n`` apart in
+  healthy samples of the application are at least ``estimator_learn_min_delta_n`` apart in
   force (the rise of an application gives it within its first samples);
 * estimate at position x: ``anchor_force + slope * (x - anchor_pos)``, saturated to the
   force signal's 0..50 000 N; before the first anchor of an application, the
   calibration table's force at x (the nominal brake).
 
 The first learned slope is taken as measured, later ones are averaged in
-(``slope += (measured - slope) / 2^slope_filter_log2``: sensor noise on two samples
+(``slope += (measured - slope) / 2^estimator_slope_filter_log2``: noise on two samples
 1 kN apart is a few per cent of one slope). :meth:`ForceEstimator.start_application`
 forgets the anchor and the learned slope: the ECU calls it when the request leaves
 0 N, so the learning of an application holds through its release. Apply/release hysteresis: the plant's pad force is
@@ -51,8 +52,7 @@ estimate_raw      Q31.0      1 N                0..50 000             saturated
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
+from firmware_model.ecu_config import EcuConfig
 from firmware_model.fixedpoint import saturate
 from firmware_model.stiffness_table import StiffnessTable
 
@@ -60,21 +60,6 @@ SLOPE_FRAC = 16  # slope_q fraction bits
 SLOPE_Q_MAX = 1 << 26  # 1024 N per 0.1 um: far above any brake (nominal 12 N)
 FORCE_MAX_RAW = 50_000  # the force signal's range, 1 N
 
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Calibration of :class:`ForceEstimator` (integers, units in the names)."""
-
-    contact_min_n: int = 500  # a sample anchors the estimate from this force on
-    learn_min_delta_n: int = 1000  # two samples this far apart in force give a slope
-    slope_filter_log2: int = 2  # later slopes averaged in with weight 2^-slope_filter_log2
-
-    def __post_init__(self) -> None:
-        for name, lo, hi in (("contact_min_n", 1, 10_000), ("learn_min_delta_n", 1, 20_000),
-                             ("slope_filter_log2", 0, 8)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-                raise ValueError(f"EstimatorConfig.{name} = {value!r}: an integer in {lo}..{hi}")
 
 
 def _div_round(num: int, den: int) -> int:
@@ -105,9 +90,9 @@ def table_slope_q(table: StiffnessTable, spindle_raw: int) -> int:
 class ForceEstimator:
     """Estimated clamp force from the spindle position (see the module docstring)."""
 
-    def __init__(self, table: StiffnessTable, config: EstimatorConfig | None = None) -> None:
+    def __init__(self, table: StiffnessTable, config: EcuConfig | None = None) -> None:
         self.table = table
-        self.config = config if config is not None else EstimatorConfig()
+        self.config = config if config is not None else EcuConfig()  # its estimator_* fields
         self.start_application()
 
     def start_application(self) -> None:
@@ -123,18 +108,18 @@ class ForceEstimator:
     def learn(self, spindle_raw: int, force_raw: int) -> None:
         """A healthy sample: the force measured (accepted) with this spindle position."""
         cfg = self.config
-        if force_raw < cfg.contact_min_n:
+        if force_raw < cfg.estimator_contact_min_n:
             return
         if not self.have_anchor:
             self.learn_pos_raw, self.learn_force_raw = spindle_raw, force_raw
-        elif (abs(force_raw - self.learn_force_raw) >= cfg.learn_min_delta_n
+        elif (abs(force_raw - self.learn_force_raw) >= cfg.estimator_learn_min_delta_n
               and spindle_raw != self.learn_pos_raw):
             slope = _div_round((force_raw - self.learn_force_raw) << SLOPE_FRAC,
                                spindle_raw - self.learn_pos_raw)
             if slope > 0:  # a force that rose as the spindle went back: no slope
                 slope = min(slope, SLOPE_Q_MAX)
                 if self.slope_learned:
-                    slope = self.slope_q + _shift_round(slope - self.slope_q, cfg.slope_filter_log2)
+                    slope = self.slope_q + _shift_round(slope - self.slope_q, cfg.estimator_slope_filter_log2)
                 self.slope_q = saturate(slope, 1, SLOPE_Q_MAX)
                 self.slope_learned = 1
             self.learn_pos_raw, self.learn_force_raw = spindle_raw, force_raw

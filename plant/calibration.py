@@ -35,29 +35,40 @@ from firmware_model.stiffness_table import (
     write_table,
 )
 from plant.model import pack_params, pad_force_n
-from plant.params import DEFAULT_PARAMS_PATH, load_params
+from plant.params import DEFAULT_PARAMS_PATH, PlantParams, load_params
 
 
 def build_table(params_path: str | Path | None = None) -> tuple[StiffnessTable, dict[str, object]]:
     """Table from a plant parameter file (default plant/data/emb_default.toml), plus
     build figures (largest interpolation error, entries)."""
     path = Path(params_path) if params_path is not None else DEFAULT_PARAMS_PATH
-    params = load_params(path)
+    return build_table_for(load_params(path), hashlib.sha256(path.read_bytes()).hexdigest(), str(path))
+
+
+def table_for_plant(params: PlantParams) -> StiffnessTable:
+    """The end-of-line calibration of a brake given as parameters (no file: e.g. a plant
+    variant of hil.sim.plants); its source hash is that of the parameters' repr."""
+    sha = hashlib.sha256(repr(params).encode()).hexdigest()
+    return build_table_for(params, sha, "parameters")[0]
+
+
+def build_table_for(params: PlantParams, sha: str, source: str
+                    ) -> tuple[StiffnessTable, dict[str, object]]:
+    """:func:`build_table` on ``params`` (``sha``, ``source``: what they came from)."""
     packed = pack_params(params)
-    sha = hashlib.sha256(path.read_bytes()).hexdigest()
 
     def exact_n(z_raw: int) -> float:
         return min(float(pad_force_n(z_raw * SPINDLE_LSB_M, 0.0, packed)), float(CLAMP_FORCE.valid_max))
 
     worst = float("inf")
     for spacing_log2 in range(MAX_SPACING_LOG2, 0, -1):
-        table = _sample(params.pad_gap_m, spacing_log2, exact_n, sha, str(path))
+        table = _sample(params.pad_gap_m, spacing_log2, exact_n, sha, source)
         step = 1 << spacing_log2
         worst = max(abs(table.force_raw(zr) - exact_n(zr))
                     for zr in range(table.origin_raw - step, table.end_raw + step))
         if worst <= INTERP_BUDGET_N:
             return table, {"max_interp_error_n": round(worst, 3), "entries": len(table.values)}
-    raise InputError(f"{path}: interpolation error {worst:.1f} N exceeds {INTERP_BUDGET_N} N "
+    raise InputError(f"{source}: interpolation error {worst:.1f} N exceeds {INTERP_BUDGET_N} N "
                      "even at the finest spacing")
 
 

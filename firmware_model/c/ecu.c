@@ -52,7 +52,8 @@ int ecu_config_check(const ecu_config_t *c)
         c->degraded_release_n_per_cycle, c->status_period_cycles, c->rx_burst_frames,
         c->driver_watchdog_fault_frames, c->driver_watchdog_window_frames,
         c->force_gradient_max_n_per_cycle, c->stiffness_tolerance_n, c->stiffness_tolerance_rel_log2,
-        c->stiffness_fault_checks,
+        c->stiffness_fault_checks, c->estimator_contact_min_n, c->estimator_learn_min_delta_n,
+        c->estimator_slope_filter_log2, c->estimator_max_step_raw, c->estimator_motor_state_max_age_cycles,
     };
     size_t i;
     for (i = 0u; i < sizeof(fields) / sizeof(fields[0]); ++i) {
@@ -66,7 +67,9 @@ int ecu_config_check(const ecu_config_t *c)
         || c->fault_recovery_motor_frames > 10u || c->fault_retry_limit > FAULT_RETRY_LIMIT_MAX
         || c->fault_retry_window_cycles > 60000u || c->force_gradient_max_n_per_cycle > 50000u
         || c->stiffness_tolerance_n > 50000u || c->stiffness_tolerance_rel_log2 > 16u
-        || c->stiffness_fault_checks > 10u) {
+        || c->stiffness_fault_checks > 10u || c->estimator_contact_min_n > 50000u
+        || c->estimator_learn_min_delta_n > 20000u || c->estimator_slope_filter_log2 > 8u
+        || c->estimator_max_step_raw > 60000u || c->estimator_motor_state_max_age_cycles > 1000u) {
         return ECU_ERR_CONFIG;
     }
     if (c->fault_retry_limit < 2u || c->driver_watchdog_window_frames < c->driver_watchdog_fault_frames) {
@@ -144,6 +147,12 @@ int ecu_init(ecu_state_t *s, const ecu_params_t *p)
     s->saturation_count = 0u;
     pi_reset(&s->pi);
     fuzzy_rate_reset(&s->fuzzy_rate);
+    force_estimator_start(&s->estimator);
+    s->force_estimated = 0u;
+    s->estimated_force_raw = 0;
+    s->spindle_raw = 0;
+    s->have_spindle = 0u;
+    s->spindle_jump = 0u;
     return ECU_OK;
 }
 
@@ -261,6 +270,24 @@ static void update_motor(ecu_state_t *s, uint8_t accepted)
     if (motor->has_values != 0u && accepted != 0u) {
         stiffness_ok = check_stiffness(s, ecu_io_motor_state_spindle_raw(motor->values_data));
     }
+    s->spindle_jump = 0u;
+    if (motor->has_values != 0u) {
+        int32_t spindle_raw = ecu_io_motor_state_spindle_raw(motor->values_data);
+        int32_t moved_raw = spindle_raw - s->spindle_raw;
+        s->spindle_jump = (uint8_t)(s->have_spindle != 0u
+                                    && (moved_raw > (int32_t)cfg->estimator_max_step_raw
+                                        || -moved_raw > (int32_t)cfg->estimator_max_step_raw));
+        s->spindle_raw = spindle_raw;
+        s->have_spindle = 1u;
+        if (s->force_estimated != 0u) {
+            s->estimated_force_raw = force_estimator_estimate(&s->estimator, s->params->stiffness, spindle_raw);
+        } else if (accepted != 0u && stiffness_ok != 0u && s->request_in_use_raw > 0
+                   && s->force_sensor_failed == 0u) {
+            const force_estimator_config_t ec = { cfg->estimator_contact_min_n, cfg->estimator_learn_min_delta_n,
+                                                  cfg->estimator_slope_filter_log2 };
+            force_estimator_learn(&s->estimator, s->params->stiffness, &ec, spindle_raw, s->force_raw);
+        }
+    }
     s->motor_ok_frame = (uint8_t)(motor->has_values != 0u && stiffness_ok != 0u
                                   && s->driver_status != ECU_DRIVER_FAULT
                                   && s->driver_status != ECU_DRIVER_WATCHDOG);
@@ -307,12 +334,43 @@ static uint8_t recovered(ecu_state_t *s)
                      && sensors_healthy(s) != 0u);
 }
 
+/* what estimated braking needs besides the force (EcuTask.actuator_trusted) */
+static uint8_t actuator_trusted(const ecu_state_t *s)
+{
+    return (uint8_t)(s->rx[ECU_RX_MOTOR_STATE].cycles_since_valid
+                         <= s->params->config.estimator_motor_state_max_age_cycles
+                     && s->driver_status != ECU_DRIVER_FAULT && ecu_actuator_lost(s) == 0u
+                     && s->spindle_jump == 0u);
+}
+
+/* the force lost or failed while braking on a trusted actuator with an anchor
+ * (EcuTask._can_estimate) */
+static uint8_t can_estimate(const ecu_state_t *s, uint8_t state)
+{
+    return (uint8_t)((state == ECU_STATE_ACTIVE || state == ECU_STATE_DEGRADED) && s->request_qualified != 0u
+                     && s->request_in_use_raw > 0 && s->request_last_valid_raw > 0
+                     && s->estimator.have_anchor != 0u && actuator_trusted(s) != 0u
+                     && (ecu_force_timed_out(s) != 0u || s->force_sensor_failed != 0u));
+}
+
 static void transition(ecu_state_t *s)
 {
     const ecu_config_t *cfg = &s->params->config;
     uint8_t healthy = sensors_healthy(s);
     uint8_t state = s->state;
-    if ((state == ECU_STATE_READY || state == ECU_STATE_ACTIVE || state == ECU_STATE_DEGRADED)
+    if (s->force_estimated != 0u
+        && !(actuator_trusted(s) != 0u && s->request_qualified != 0u && s->request_last_valid_raw > 0)) {
+        state = ECU_STATE_FAULT;  /* the estimate no longer trusted, or the request withdrawn */
+        s->force_estimated = 0u;
+        s->fault_actuator_lost = ecu_actuator_lost(s);
+        fault_recovery_enter(&s->recovery, s->cycle, cfg->fault_retry_limit, cfg->fault_retry_window_cycles);
+    } else if (s->force_estimated != 0u) {
+        /* DEGRADED on the estimate until FAULT */
+    } else if (can_estimate(s, state) != 0u) {
+        state = ECU_STATE_DEGRADED;
+        s->force_estimated = 1u;
+        s->estimated_force_raw = force_estimator_estimate(&s->estimator, s->params->stiffness, s->spindle_raw);
+    } else if ((state == ECU_STATE_READY || state == ECU_STATE_ACTIVE || state == ECU_STATE_DEGRADED)
         && (healthy == 0u || ecu_actuator_lost(s) != 0u || s->force_sensor_failed != 0u)) {
         state = ECU_STATE_FAULT;  /* 1 */
         s->fault_actuator_lost = ecu_actuator_lost(s);
@@ -336,7 +394,7 @@ static void transition(ecu_state_t *s)
         state = ECU_STATE_DEGRADED;  /* 5 */
         s->degraded_cycles = 0u;
         s->request_in_use_raw = s->request_last_valid_raw;
-    } else if (state == ECU_STATE_DEGRADED && s->request_qualified != 0u) {
+    } else if (state == ECU_STATE_DEGRADED && s->request_qualified != 0u && s->force_estimated == 0u) {
         state = ECU_STATE_ACTIVE;  /* 6 */
     }
     s->state = state;
@@ -359,7 +417,11 @@ static void control(ecu_state_t *s)
 {
     const ecu_config_t *cfg = &s->params->config;
     int32_t voltage_raw;
-    if (s->state == ECU_STATE_ACTIVE) {
+    int32_t believed_raw;
+    if (s->state == ECU_STATE_ACTIVE || s->force_estimated != 0u) {
+        if (s->request_in_use_raw == 0 && s->request_last_valid_raw > 0 && s->force_estimated == 0u) {
+            force_estimator_start(&s->estimator);  /* the request leaves 0 N */
+        }
         s->request_in_use_raw = s->request_last_valid_raw;
     } else if (s->state == ECU_STATE_DEGRADED) {
         if (s->degraded_cycles >= cfg->degraded_hold_cycles) {
@@ -375,7 +437,8 @@ static void control(ecu_state_t *s)
         s->drive_enable = 0u;
         return;
     }
-    voltage_raw = controller_step(s, s->request_in_use_raw - s->force_raw, s->request_in_use_raw);
+    believed_raw = (s->force_estimated != 0u) ? s->estimated_force_raw : s->force_raw;
+    voltage_raw = controller_step(s, s->request_in_use_raw - believed_raw, s->request_in_use_raw);
     if (voltage_raw > ECU_GEN_VOLTAGE_VALID_MAX_RAW || voltage_raw < ECU_GEN_VOLTAGE_VALID_MIN_RAW) {
         voltage_raw = (voltage_raw > 0) ? ECU_GEN_VOLTAGE_VALID_MAX_RAW : ECU_GEN_VOLTAGE_VALID_MIN_RAW;
         s->saturation_count = com_count_up(s->saturation_count);
@@ -388,6 +451,7 @@ static void control(ecu_state_t *s)
 void ecu_status_signals(const ecu_state_t *s, ecu_io_status_t *st)
 {
     uint8_t latched = s->latched;
+    int32_t believed_raw = (s->force_estimated != 0u) ? s->estimated_force_raw : s->force_raw;
     st->ecu_state = s->state;
     st->flt_force_timeout = ecu_force_timed_out(s);
     st->flt_force_e2e = (uint8_t)((latched & ECU_LATCH_FORCE_E2E) != 0u);
@@ -402,8 +466,9 @@ void ecu_status_signals(const ecu_state_t *s, ecu_io_status_t *st)
     st->flt_force_rate = (uint8_t)((latched & ECU_LATCH_FORCE_RATE) != 0u);
     st->flt_force_plausibility = (uint8_t)((latched & ECU_LATCH_FORCE_PLAUSIBILITY) != 0u);
     st->flt_actuator_lost = (uint8_t)(ecu_actuator_lost(s) != 0u || s->fault_actuator_lost != 0u);
-    st->clamp_force_raw = (uint16_t)((s->force_raw > ECU_GEN_CLAMP_FORCE_VALID_MAX_RAW)
-                                         ? ECU_GEN_CLAMP_FORCE_VALID_MAX_RAW : s->force_raw);
+    st->force_estimated = s->force_estimated;
+    st->clamp_force_raw = (uint16_t)((believed_raw > ECU_GEN_CLAMP_FORCE_VALID_MAX_RAW)
+                                         ? ECU_GEN_CLAMP_FORCE_VALID_MAX_RAW : believed_raw);
     st->force_request_raw = (uint16_t)((s->request_in_use_raw > ECU_GEN_CLAMP_FORCE_VALID_MAX_RAW)
                                            ? ECU_GEN_CLAMP_FORCE_VALID_MAX_RAW : s->request_in_use_raw);
 }

@@ -18,6 +18,7 @@
 #include "com.h"
 #include "ecu_io.h"
 #include "fault_recovery.h"
+#include "force_estimator.h"
 #include "fuzzy_fixed.h"
 #include "fuzzy_rate.h"
 #include "pi_control.h"
@@ -50,6 +51,11 @@ typedef struct {
     uint32_t stiffness_tolerance_n;
     uint32_t stiffness_tolerance_rel_log2;
     uint32_t stiffness_fault_checks;
+    uint32_t estimator_contact_min_n;
+    uint32_t estimator_learn_min_delta_n;
+    uint32_t estimator_slope_filter_log2;
+    uint32_t estimator_max_step_raw;
+    uint32_t estimator_motor_state_max_age_cycles;
 } ecu_config_t;
 
 /* The controller the task runs (ecu_params_t.controller; firmware_model/controllers.py) */
@@ -60,7 +66,7 @@ typedef struct {
 typedef struct {
     ecu_config_t config;
     const fuzzy_table_t *fuzzy;          /* the table of FUZZY and FUZZY_RATE (unused by PI) */
-    const stiffness_table_t *stiffness;  /* the stiffness check's curve */
+    const stiffness_table_t *stiffness;  /* the stiffness check's and the estimator's curve */
     uint8_t controller;                  /* ECU_CONTROLLER_* */
     pi_gains_t pi;                       /* the constants of ECU_CONTROLLER_PI */
     fuzzy_rate_design_t fuzzy_rate;      /* the constants of ECU_CONTROLLER_FUZZY_RATE */
@@ -144,6 +150,12 @@ typedef struct {
     uint32_t saturation_count;
     pi_state_t pi;                    /* ECU_CONTROLLER_PI's state (reset on READY -> ACTIVE) */
     fuzzy_rate_state_t fuzzy_rate;    /* ECU_CONTROLLER_FUZZY_RATE's state (same) */
+    force_estimator_t estimator;      /* learns while the force sensor is healthy */
+    uint8_t force_estimated;          /* DEGRADED on the estimated force (until FAULT) */
+    int32_t estimated_force_raw;      /* the estimate at the last valid spindle position, 1 N */
+    int32_t spindle_raw;              /* spindle position of the last valid MotorState, 0.1 um */
+    uint8_t have_spindle;
+    uint8_t spindle_jump;             /* this cycle's MotorState moved beyond estimator_max_step_raw */
 } ecu_state_t;
 
 /* The packaged tables, EcuConfig() and the table controller; the PI and fuzzy-rate

@@ -191,6 +191,11 @@ const ecu_params_t ECU_DEFAULT_PARAMS = {
         ECU_GEN_DEFAULT_STIFFNESS_TOLERANCE_N, /* stiffness_tolerance_n */
         ECU_GEN_DEFAULT_STIFFNESS_TOLERANCE_REL_LOG2, /* stiffness_tolerance_rel_log2 */
         ECU_GEN_DEFAULT_STIFFNESS_FAULT_CHECKS, /* stiffness_fault_checks */
+        ECU_GEN_DEFAULT_ESTIMATOR_CONTACT_MIN_N, /* estimator_contact_min_n */
+        ECU_GEN_DEFAULT_ESTIMATOR_LEARN_MIN_DELTA_N, /* estimator_learn_min_delta_n */
+        ECU_GEN_DEFAULT_ESTIMATOR_SLOPE_FILTER_LOG2, /* estimator_slope_filter_log2 */
+        ECU_GEN_DEFAULT_ESTIMATOR_MAX_STEP_RAW, /* estimator_max_step_raw */
+        ECU_GEN_DEFAULT_ESTIMATOR_MOTOR_STATE_MAX_AGE_CYCLES, /* estimator_motor_state_max_age_cycles */
     },
     &ECU_DEFAULT_FUZZY,
     &ECU_DEFAULT_STIFFNESS,

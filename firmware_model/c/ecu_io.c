@@ -89,6 +89,7 @@ void ecu_io_pack_status(uint8_t *data, const ecu_io_status_t *status)
     m.status_flt_force_rate = status->flt_force_rate;
     m.status_flt_force_plausibility = status->flt_force_plausibility;
     m.status_flt_actuator_lost = status->flt_actuator_lost;
+    m.status_force_estimated = status->force_estimated;
     m.status_clamp_force = status->clamp_force_raw;
     m.status_force_request = status->force_request_raw;
     (void)emb_ecu_status_pack(data, &m, ECU_GEN_ECU_STATUS_DLC);

@@ -40,7 +40,8 @@ typedef struct {
     uint8_t flt_force_rate;
     uint8_t flt_force_plausibility;
     uint8_t flt_actuator_lost;
-    uint16_t clamp_force_raw;     /* 1 N, 0..50000 */
+    uint8_t force_estimated;      /* DEGRADED on the estimated force */
+    uint16_t clamp_force_raw;     /* 1 N, 0..50000: the believed force (the estimate then) */
     uint16_t force_request_raw;   /* 1 N, 0..50000 */
 } ecu_io_status_t;
 

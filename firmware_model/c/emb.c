@@ -409,6 +409,7 @@ int emb_ecu_status_pack(
     dst_p[3] |= pack_left_shift_u8(src_p->status_flt_force_rate, 2u, 0x04u);
     dst_p[3] |= pack_left_shift_u8(src_p->status_flt_force_plausibility, 3u, 0x08u);
     dst_p[3] |= pack_left_shift_u8(src_p->status_flt_actuator_lost, 4u, 0x10u);
+    dst_p[3] |= pack_left_shift_u8(src_p->status_force_estimated, 5u, 0x20u);
     dst_p[4] |= pack_left_shift_u16(src_p->status_clamp_force, 0u, 0xffu);
     dst_p[5] |= pack_right_shift_u16(src_p->status_clamp_force, 8u, 0xffu);
     dst_p[6] |= pack_left_shift_u16(src_p->status_force_request, 0u, 0xffu);
@@ -442,6 +443,7 @@ int emb_ecu_status_unpack(
     dst_p->status_flt_force_rate = unpack_right_shift_u8(src_p[3], 2u, 0x04u);
     dst_p->status_flt_force_plausibility = unpack_right_shift_u8(src_p[3], 3u, 0x08u);
     dst_p->status_flt_actuator_lost = unpack_right_shift_u8(src_p[3], 4u, 0x10u);
+    dst_p->status_force_estimated = unpack_right_shift_u8(src_p[3], 5u, 0x20u);
     dst_p->status_clamp_force = unpack_right_shift_u16(src_p[4], 0u, 0xffu);
     dst_p->status_clamp_force |= unpack_left_shift_u16(src_p[5], 8u, 0xffu);
     dst_p->status_force_request = unpack_right_shift_u16(src_p[6], 0u, 0xffu);
@@ -537,6 +539,11 @@ bool emb_ecu_status_status_flt_force_plausibility_is_in_range(uint8_t value)
 }
 
 bool emb_ecu_status_status_flt_actuator_lost_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool emb_ecu_status_status_force_estimated_is_in_range(uint8_t value)
 {
     return (value <= 1u);
 }

@@ -128,6 +128,9 @@ extern "C" {
 #define EMB_ECU_STATUS_STATUS_FLT_ACTUATOR_LOST_OK_CHOICE (0u)
 #define EMB_ECU_STATUS_STATUS_FLT_ACTUATOR_LOST_FAULT_CHOICE (1u)
 
+#define EMB_ECU_STATUS_STATUS_FORCE_ESTIMATED_MEASURED_CHOICE (0u)
+#define EMB_ECU_STATUS_STATUS_FORCE_ESTIMATED_ESTIMATED_CHOICE (1u)
+
 /* Frame Names. */
 #define EMB_ECU_VOLTAGE_CMD_NAME "ECU_VoltageCmd"
 #define EMB_CORNER_CLAMP_FORCE_NAME "CORNER_ClampForce"
@@ -168,6 +171,7 @@ extern "C" {
 #define EMB_ECU_STATUS_STATUS_FLT_FORCE_RATE_NAME "Status_FltForceRate"
 #define EMB_ECU_STATUS_STATUS_FLT_FORCE_PLAUSIBILITY_NAME "Status_FltForcePlausibility"
 #define EMB_ECU_STATUS_STATUS_FLT_ACTUATOR_LOST_NAME "Status_FltActuatorLost"
+#define EMB_ECU_STATUS_STATUS_FORCE_ESTIMATED_NAME "Status_ForceEstimated"
 #define EMB_ECU_STATUS_STATUS_CLAMP_FORCE_NAME "Status_ClampForce"
 #define EMB_ECU_STATUS_STATUS_FORCE_REQUEST_NAME "Status_ForceRequest"
 
@@ -504,7 +508,16 @@ struct emb_ecu_status_t {
     uint8_t status_flt_actuator_lost;
 
     /**
-     * Clamp force the ECU believes (last valid measurement); raw uint16, 1 N.
+     * DEGRADED on the clamp force estimated from the spindle position: the force signal is lost or failed.
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t status_force_estimated;
+
+    /**
+     * Clamp force the ECU believes (last valid measurement, or the estimate with Status_ForceEstimated); raw uint16, 1 N.
      *
      * Range: 0..50000 (0..50000 N)
      * Scale: 1
@@ -994,6 +1007,15 @@ bool emb_ecu_status_status_flt_force_plausibility_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool emb_ecu_status_status_flt_actuator_lost_is_in_range(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool emb_ecu_status_status_force_estimated_is_in_range(uint8_t value);
 
 /**
  * Check that given signal is in allowed range.

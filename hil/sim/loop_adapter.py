@@ -32,8 +32,13 @@ class FullEcuCycle:
         self.packer = RequestPacker()
         self.voltage_frames: list[bytes] = []
 
+    def sensor_frames(self, k: int, frames: list[CanFrame]) -> list[CanFrame]:
+        """The corner's frames of cycle ``k`` as the ECU gets them (all: override to
+        lose some, :mod:`hil.sim.sensor_loss`)."""
+        return frames
+
     def cycle(self, inputs) -> int:  # noqa: ANN001 - hil.sim.closed_loop.CycleInputs
-        frames: list[CanFrame] = list(self.corner_com.transmit(inputs.sensors))
+        frames: list[CanFrame] = self.sensor_frames(inputs.k, list(self.corner_com.transmit(inputs.sensors)))
         if inputs.request_updated:
             frames.append(self.packer.pack(inputs.request_raw))
         out = self.task.step(sorted(frames, key=lambda f: f.arbitration_id))

@@ -228,20 +228,23 @@ def test_closed_loop_with_the_ecu_and_a_lost_ecu() -> None:
 
 def test_real_plant_and_fuzzy_ecu_brake_and_sensor_loss() -> None:
     """BrakeCorner + CornerCom + EcuTask(FixedFuzzyController) over the contract:
-    a 10 kN application is reached and held; the clamp-force frames then stop: the
-    ECU is FAULT in the 3rd cycle and the corner applies 0 V from that cycle on."""
+    a 10 kN application is reached and held; the clamp-force frames then stop: in the
+    3rd cycle the ECU brakes on the force estimated from the spindle (DEGRADED) and
+    keeps 10 kN; when the VCU withdraws the request it goes to FAULT and the corner
+    applies 0 V from that cycle on."""
     from firmware_model.fuzzy_fixed import FixedFuzzyController
     from plant.corner import BrakeCorner
 
     corner, cc = BrakeCorner(), CornerCom()
     ecu, vcu = EcuTask(FixedFuzzyController.load()), Com(CONTRACT, {}, ["VCU_BrakeRequest"])
     forces, volts = [], []
-    for k in range(300):
+    for k in range(500):
         rx = cc.transmit(corner.sensors())
         if k >= 250:
             rx = [f for f in rx if f.arbitration_id != 0xB0]  # clamp-force frames lost
         if k % 10 == 0:
-            rx.append(vcu.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": 10_000}))
+            request = 10_000 if k < 400 else 0
+            rx.append(vcu.transmit("VCU_BrakeRequest", {"BrakeRequest_ClampForce": request}))
         cc.receive(ecu.step(rx))
         volts.append(cc.voltage_raw)
         corner.advance(cc.voltage_v, 1e-3)
@@ -252,6 +255,13 @@ def test_real_plant_and_fuzzy_ecu_brake_and_sensor_loss() -> None:
         if k == 251:
             assert ecu.state == EcuState.ACTIVE and ecu.drive_enable == 1  # last force held
         if k == 252:
-            assert ecu.state == EcuState.FAULT
-    assert volts[252:] == [0] * 48
+            assert ecu.state == EcuState.DEGRADED and ecu.force_estimated and ecu.drive_enable == 1
+            assert ecu.status_signals()["Status_ForceEstimated"] == 1
+        if k == 399:
+            assert ecu.state == EcuState.DEGRADED
+            # the paper's law leaves its own error (about 130 N): the estimate keeps it
+            assert all(abs(f - forces[249]) < 100 for f in forces[252:400])
+        if k == 400:
+            assert ecu.state == EcuState.FAULT and not ecu.force_estimated  # request withdrawn
+    assert volts[400:] == [0] * 100
     assert cc.driver_status == DriverStatus.DISABLED

@@ -273,10 +273,14 @@ def test_a_sender_running_ahead_of_its_period_is_cut_off() -> None:
     # B = 3: the first 2 double cycles are on the allowance, then none is used
     assert rig.ecu.rx["CORNER_ClampForce"].rate_error
     assert rig.ecu.rate_errors["CORNER_ClampForce"] == 6 - (CFG.rx_burst_frames - 1)
-    assert states[-1] == EcuState.FAULT and safe_output(rig)
+    # none of its frames used: the force times out and the ECU brakes on the estimate
+    # learned at the MotorState of cycle 10 (firmware_model.force_estimator)
+    assert states[-1] == EcuState.DEGRADED and rig.ecu.force_estimated
+    assert rig.ecu.believed_force_raw == rig.ecu.estimated_force_raw
     rig.to_next_report()
     reports.append(dict(rig.status))
     assert any(r["Status_FltForceRate"] for r in reports)  # its own flag on the bus
+    assert reports[-1]["Status_ForceEstimated"] == 1
 
 
 def test_strict_rule_with_one_frame_burst() -> None:

@@ -8,8 +8,9 @@ import re
 
 import pytest
 
-from firmware_model.force_estimator import (FORCE_MAX_RAW, SLOPE_FRAC, EstimatorConfig,
-                                            ForceEstimator, table_slope_q)
+from firmware_model.ecu_config import EcuConfig
+from firmware_model.errors import InputError
+from firmware_model.force_estimator import FORCE_MAX_RAW, SLOPE_FRAC, ForceEstimator, table_slope_q
 from firmware_model.stiffness_table import default_table
 
 
@@ -61,12 +62,12 @@ def test_the_estimate_passes_through_the_last_healthy_sample(table):
 def test_samples_below_contact_and_a_force_against_the_spindle_teach_nothing(table):
     est = ForceEstimator(table)
     cfg = est.config
-    est.learn(contact_raw(table) + 10, cfg.contact_min_n - 1)
+    est.learn(contact_raw(table) + 10, cfg.estimator_contact_min_n - 1)
     assert not est.have_anchor
     x = contact_raw(table) + 700
     est.learn(x, 8000)
-    est.learn(x + 50, 8000 - 2 * cfg.learn_min_delta_n)  # further in, 2 kN less: not a slope
-    assert not est.slope_learned and est.anchor_force_raw == 8000 - 2 * cfg.learn_min_delta_n
+    est.learn(x + 50, 8000 - 2 * cfg.estimator_learn_min_delta_n)  # further in, less: no slope
+    assert not est.slope_learned and est.anchor_force_raw == 8000 - 2 * cfg.estimator_learn_min_delta_n
 
 
 def test_a_new_application_forgets_anchor_and_slope(table):
@@ -81,7 +82,7 @@ def test_a_new_application_forgets_anchor_and_slope(table):
 
 
 def test_later_slopes_are_averaged_in(table):
-    est = ForceEstimator(table, EstimatorConfig(slope_filter_log2=2))
+    est = ForceEstimator(table, EcuConfig(estimator_slope_filter_log2=2))
     x = contact_raw(table) + 300
     est.learn(x, 1000)
     est.learn(x + 100, 2000)  # 10 N per LSB
@@ -98,11 +99,13 @@ def test_any_position_gives_a_force_in_the_signal_range(table, spindle_raw):
     assert 0 <= est.estimate_raw(spindle_raw) <= FORCE_MAX_RAW
 
 
-@pytest.mark.parametrize("field,value", [("contact_min_n", 0), ("learn_min_delta_n", 30_000),
-                                         ("slope_filter_log2", 9), ("contact_min_n", True)])
+@pytest.mark.parametrize("field,value", [
+    ("estimator_contact_min_n", 0), ("estimator_contact_min_n", 50_001), ("estimator_learn_min_delta_n", 30_000),
+    ("estimator_slope_filter_log2", 9), ("estimator_max_step_raw", 60_001),
+    ("estimator_contact_min_n", True)])
 def test_a_bad_calibration_is_refused(field, value):
-    with pytest.raises(ValueError, match=field):
-        EstimatorConfig(**{field: value})
+    with pytest.raises(InputError, match=field):
+        EcuConfig(**{field: value})
 
 
 def test_the_integer_path_has_no_float_operation():

@@ -16,6 +16,9 @@ from firmware_model.stiffness_table import SPINDLE_LSB_M, default_table
 
 CONTRACT = load_contract()
 CFG = EcuConfig()
+#: the FAULT path's mechanics (recovery runs, latching) with estimated braking kept out:
+#: this estimator anchors only at 50 kN, the force signal's top, above every force here
+NO_ESTIMATE = EcuConfig(estimator_contact_min_n=50_000)
 VOLTAGE_ID = CONTRACT.frame("ECU_VoltageCmd").frame_id
 #: MotorState every 10th cycle: a watchdog episode is reported within 2 reports, and the
 #: ECU confirms the lost actuator at the ``driver_watchdog_fault_frames``-th report
@@ -150,8 +153,8 @@ def test_one_loss_the_driver_rides_out_across_a_report_is_one_episode():
 class SensorSenders:
     """The corner's and the VCU's frames into the ECU, one cycle per :meth:`step`."""
 
-    def __init__(self) -> None:
-        self.ecu = EcuTask(PController())
+    def __init__(self, config: EcuConfig | None = None) -> None:
+        self.ecu = EcuTask(PController(), config)
         self.tx = Com(CONTRACT, {}, ["CORNER_ClampForce", "CORNER_MotorState", "VCU_BrakeRequest"])
         self.k = 0
         self.force_n = 2000
@@ -217,7 +220,7 @@ def test_a_stuck_sensor_failing_the_stiffness_check_restarts_the_recovery_run():
     """Force stuck at 5 kN while the spindle says 10 kN: every stiffness check fails,
     so no recovery run completes, whichever MotorState frames are lost."""
     for lost_report in (None, 2, 3):
-        rig = SensorSenders()
+        rig = SensorSenders(NO_ESTIMATE)
         rig.force_n = 10_000
         for _ in range(100):
             rig.step()
@@ -353,7 +356,7 @@ def test_recovery_is_delayed_not_restarted_by_jitter_of_the_force_frames():
     """After a transient FAULT, force frames 1 cycle late now and then (0 frames, then
     2 in the next cycle): the recovery run waits in those cycles instead of restarting."""
     rng = np.random.default_rng(21)
-    rig = SensorSenders()
+    rig = SensorSenders(NO_ESTIMATE)
     for _ in range(100):
         rig.step()
 
@@ -415,7 +418,7 @@ def test_a_driver_fault_between_two_reports_is_reported():
 def test_a_fault_that_keeps_coming_back_latches():
     """3 force frames lost in every 25: each burst is a FAULT the ECU recovers from;
     the 3rd entry within 1 s latches the FAULT (no ACTIVE/FAULT oscillation)."""
-    rig = SensorSenders()
+    rig = SensorSenders(NO_ESTIMATE)
     for _ in range(100):
         rig.step()
     states = []

@@ -267,19 +267,29 @@ def test_kill_plant_mid_brake_ecu_drives_zero_volt_within_sensor_timeout(tmp_pat
     first_safe = next(i for i, v in enumerate(after) if v["VoltageCmd_DriveEnable"] == 0)
     assert all(v["VoltageCmd_MotorVoltage"] == 0 and v["VoltageCmd_DriveEnable"] == 0 for v in after[first_safe:])
     # The reaction in the ECU's own cycles, exact: its last cycle with a valid
-    # CORNER_ClampForce is m; cycles m+1.. have none; FAULT (0 V) in cycle m+3.
-    timeout = EcuConfig().force_timeout_cycles
+    # CORNER_ClampForce is m, with a valid CORNER_MotorState m0 (<= m, every 10 cycles).
+    # At m+3 the force times out: the ECU brakes on the estimate (DEGRADED) while the
+    # MotorState is at most estimator_motor_state_max_age_cycles old, and is FAULT
+    # (0 V) in the cycle it becomes older: m0 + max_age + 1.
+    cfg = EcuConfig()
     ecu = json.loads((run_dir / "run.json").read_text())["nodes"]["ecu"]
-    last_valid = ecu["last_valid_cycle"]["CORNER_ClampForce"]
-    fault_at = ecu["state_history"][-1]
-    assert fault_at["state"] == "FAULT", ecu["state_history"][-5:]
-    assert fault_at["cycle"] - last_valid == timeout
+    last_force = ecu["last_valid_cycle"]["CORNER_ClampForce"]
+    last_motor = ecu["last_valid_cycle"]["CORNER_MotorState"]
+    assert 0 <= last_force - last_motor < 10
+    history = ecu["state_history"]
+    fault_at = history[-1]
+    assert fault_at["state"] == "FAULT", history[-5:]
+    assert fault_at["cycle"] == max(last_force + cfg.force_timeout_cycles,
+                                    last_motor + cfg.estimator_motor_state_max_age_cycles + 1)
+    if fault_at["cycle"] > last_force + cfg.force_timeout_cycles:  # on the estimate in between
+        assert history[-2] == {"cycle": last_force + cfg.force_timeout_cycles, "state": "DEGRADED"}
     # Seen on the bus: the recorder and the ECU get each frame from the relay one after
     # the other, so the last force frame can sit in the log up to one ECU cycle before
     # the ECU had it (seen on CI: after[4]); the ECU-side count above is the exact one.
-    assert first_safe <= timeout + 1
+    assert first_safe <= fault_at["cycle"] - last_force + 1
     print(f"\nplant killed: FAULT in ECU cycle {fault_at['cycle']} = last valid force frame "
-          f"+{timeout}; first 0 V frame on the bus = +{first_safe} frames after the last force frame")
+          f"+{fault_at['cycle'] - last_force}; first 0 V frame on the bus = +{first_safe} frames "
+          "after the last force frame")
     states = [status.unpack(f.data)["Status_EcuState"] for f in frames[last_force + 1 :] if f.arbitration_id == ID_STATUS]
     assert EcuState.FAULT in states
 

@@ -123,9 +123,10 @@ def test_the_stack_analysis_finds_ecu_step_and_its_deepest_path(
     # the worst path's figure is the sum of its frames
     frames = [report.functions[name].frame_bytes for name in step.path]
     assert step.worst_bytes == sum(frames), (step, frames)
-    # no callee goes deeper than the path found
+    # no callee goes deeper than the path found, but ecu_init and what only it calls
+    init_path = report.worst("ecu_init").path
     for callee in report.functions.values():
-        assert callee.worst_bytes <= step.worst_bytes or callee.name == "ecu_init", callee
+        assert callee.worst_bytes <= step.worst_bytes or callee.name in init_path, callee
     assert report.unbounded == [], report.unbounded
 
 

@@ -16,10 +16,11 @@ def test_faults_loop_writes_the_reaction_and_a_plot(tmp_path: Path, capsys: pyte
                  "--json", str(out_json), "--plot", str(png)])
     assert code == 0
     row = json.loads(out_json.read_text())
-    assert row["reaction_cycles"] == 2 and row["frame"] == "CORNER_ClampForce"
-    assert row["voltage_identical_to_fault_free"] is False
+    # braking on the estimated force from the 3rd cycle on (no FAULT)
+    assert row["degraded_cycles"] == 2 and row["reaction_cycles"] is None
+    assert row["frame"] == "CORNER_ClampForce" and row["final_state"] == "DEGRADED"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "reaction_cycles    2" in capsys.readouterr().out
+    assert "degraded_cycles    2" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

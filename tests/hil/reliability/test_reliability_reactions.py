@@ -48,14 +48,22 @@ def test_fault_free_loop_brakes_to_the_request_and_stays_active(nominal) -> None
     assert (nominal.corner_driver_status[10:] == DriverStatus.ACTIVE).all()
 
 
-def test_force_sensor_silent_gives_fault_and_zero_volt_within_the_sensor_timeout(nominal) -> None:  # noqa: ANN001
+def held_on_the_estimate(tr, start: int, within_n: float) -> bool:  # noqa: ANN001
+    """From ``start`` on: DEGRADED on the estimate, driving, the true force within
+    ``within_n`` of the 10 kN request."""
+    return bool((tr.ecu_state[start:] == EcuState.DEGRADED).all()
+                and (tr.ecu_drive_enable[start:] == 1).all()
+                and np.max(np.abs(tr.clamp_force_n[start:] - 10_000)) <= within_n)
+
+
+def test_force_sensor_silent_gives_degraded_braking_on_the_estimate_within_the_timeout(nominal) -> None:  # noqa: ANN001
     r, tr = react("drop@CORNER_ClampForce:start=400", nominal)
     assert r.detect_cycles == 0
-    assert r.reaction_cycles == FORCE_TIMEOUT - 1
-    k = 400 + r.reaction_cycles
-    assert (tr.ecu_voltage_raw[k:] == 0).all() and (tr.ecu_drive_enable[k:] == 0).all()
-    assert (tr.corner_voltage_raw[k + 1 :] == 0).all()  # the driver applies what it got
-    assert r.reported_cycles is not None and r.reported_cycles <= r.reaction_cycles + STATUS_EVERY
+    assert r.degraded_cycles == FORCE_TIMEOUT - 1 and r.reaction_cycles is None
+    assert held_on_the_estimate(tr, 400 + r.degraded_cycles, within_n=100.0)
+    reported = [k for k, st in tr.status_frames if k >= 400 and st["Status_ForceEstimated"]]
+    assert reported and reported[0] - 400 <= r.degraded_cycles + STATUS_EVERY
+    assert r.final_state == "DEGRADED"
 
 
 @pytest.mark.parametrize("count", [1, FORCE_TIMEOUT - 1])
@@ -65,12 +73,12 @@ def test_losses_shorter_than_the_timeout_are_tolerated(nominal, count: int) -> N
     assert (tr.ecu_state[400:] == EcuState.ACTIVE).all()
 
 
-def test_burst_of_losses_faults_then_recovers_after_the_recovery_run(nominal) -> None:  # noqa: ANN001
-    r, _ = react("drop@CORNER_ClampForce:start=400,count=5", nominal)
-    assert r.reaction_cycles == FORCE_TIMEOUT - 1
-    # 5 lost, then E2E SYNC on the first frame after the gap, then 20 valid frames
-    assert r.recovered_cycles is not None
-    assert r.recovered_cycles >= 5 + ECU.fault_recovery_frames
+def test_a_burst_of_losses_keeps_the_estimate_for_the_rest_of_the_application(nominal) -> None:  # noqa: ANN001
+    # a sensor that came back is not trusted again before the request is withdrawn
+    r, tr = react("drop@CORNER_ClampForce:start=400,count=5", nominal)
+    assert r.degraded_cycles == FORCE_TIMEOUT - 1 and r.reaction_cycles is None
+    assert r.recovered_cycles is None
+    assert held_on_the_estimate(tr, 400 + r.degraded_cycles, within_n=100.0)
 
 
 @pytest.mark.parametrize(
@@ -83,11 +91,12 @@ def test_burst_of_losses_faults_then_recovers_after_the_recovery_run(nominal) ->
         "counter@CORNER_ClampForce:start=400,mode=skip,by=5",
     ],
 )
-def test_corrupted_or_stale_force_frames_are_rejected_and_give_fault(nominal, spec: str) -> None:  # noqa: ANN001
+def test_corrupted_or_stale_force_frames_are_rejected_and_give_the_estimate(nominal, spec: str) -> None:  # noqa: ANN001
     r, tr = react(spec, nominal)
     assert r.e2e_errors >= 299  # every affected frame flagged by the E2E check
-    assert r.reaction_cycles is not None and r.reaction_cycles <= FORCE_TIMEOUT
-    assert (tr.ecu_voltage_raw[400 + r.reaction_cycles :] == 0).all()
+    assert r.degraded_cycles is not None and r.degraded_cycles <= FORCE_TIMEOUT
+    assert r.reaction_cycles is None and r.belief_error_cycles == 0
+    assert held_on_the_estimate(tr, 400 + r.degraded_cycles, within_n=100.0)
 
 
 def test_single_corrupted_frame_is_flagged_in_the_next_status_frame(nominal) -> None:  # noqa: ANN001
@@ -127,36 +136,41 @@ def test_motor_state_and_request_timeouts_count_from_the_last_valid_frame(nomina
 def test_a_sensor_stuck_far_from_the_force_is_caught_by_the_gradient_check(nominal) -> None:  # noqa: ANN001
     """Stuck at 5 kN while 10 kN is applied: a 5 kN step in one cycle is more than the
     brake can do (EcuConfig.force_gradient_max_n_per_cycle): the sample is not used, the
-    channel times out -> FAULT and 0 V; latched, so the brake opens and stays open."""
+    channel times out -> the ECU brakes on the estimate and holds 10 kN. (The gradient
+    bound grows with the cycles, so the stuck value is accepted as the last sensor
+    reading from +3: the ECU no longer uses it, belief_error counts that reading.)"""
     r, tr = react("stuck@CORNER_ClampForce:start=400,value=5000", nominal)
     assert r.e2e_errors == 0  # E2E cannot see it: the frames are well-formed
-    assert r.reaction_cycles == FORCE_TIMEOUT - 1 and r.final_state == "FAULT"
-    # the wrong value never drove the motor (counted over ACTIVE/DEGRADED cycles: in
-    # FAULT the ECU drives 0 V whatever force it holds)
-    assert r.belief_error_cycles == 0
-    assert tr.clamp_force_n[-1] < 10_000
+    assert r.degraded_cycles == FORCE_TIMEOUT - 1 and r.final_state == "DEGRADED"
+    assert held_on_the_estimate(tr, 400 + r.degraded_cycles, within_n=100.0)
 
 
 @pytest.mark.parametrize("value", [9_000, 11_000])
 def test_a_sensor_stuck_near_the_force_is_caught_by_the_stiffness_check(nominal, value: int) -> None:  # noqa: ANN001
     """Stuck 1 kN off: plausible as a step, but the spindle position (MotorState, every
-    10 cycles) says otherwise once the brake moves: FAULT after two failed checks."""
+    10 cycles) says otherwise once the brake moves: after two failed checks the sensor
+    is failed and the ECU brakes on the estimate. The estimate rests on the last anchor,
+    a stuck sample that still passed the check: the brake is kept, off by up to that
+    check's tolerance and what the controller did on the stuck value before (the open
+    item of docs/reliability.md: within 35 %, not the 10 % goal)."""
     r, tr = react(f"stuck@CORNER_ClampForce:start=400,value={value}", nominal)
     assert r.e2e_errors == 0
-    assert r.reaction_cycles is not None and r.reaction_cycles <= 2 * 10 * 2
-    assert r.final_state == "FAULT"
-    k = 400 + r.reaction_cycles
-    assert (tr.ecu_voltage_raw[k:] == 0).all() and (tr.ecu_drive_enable[k:] == 0).all()
+    assert r.degraded_cycles is not None and r.degraded_cycles <= 3 * 10
+    assert r.reaction_cycles is None and r.final_state == "DEGRADED"
+    k = 400 + r.degraded_cycles + 30  # once the estimate has settled the brake
+    assert held_on_the_estimate(tr, k, within_n=3500.0)
+    assert tr.clamp_force_n[-1] > 5000  # kept, not released
 
 
 def test_a_babbler_on_the_force_id_never_feeds_the_controller(nominal) -> None:  # noqa: ANN001
     """Random frames on CORNER_ClampForce beside the real ones: the receive-rate check
-    uses no frame of an over-full cycle, so the channel times out (FAULT, 0 V) instead of
-    passing the ~1/500 random frames that pass CRC and counter."""
+    uses no frame of an over-full cycle, so the channel times out (braking on the
+    estimate) instead of passing the ~1/500 random frames that pass CRC and counter."""
     spec = "seed=5; babble@CORNER_ClampForce:start=400,id=0x0B0,n=3,dlc=4,max=30000,s=100"
-    r, _ = react(spec, nominal)
-    assert r.reaction_cycles is not None and r.reaction_cycles <= FORCE_TIMEOUT
-    assert r.belief_error_cycles == 0 and r.final_state == "FAULT"
+    r, tr = react(spec, nominal)
+    assert r.degraded_cycles is not None and r.degraded_cycles <= FORCE_TIMEOUT
+    assert r.belief_error_cycles == 0 and r.final_state == "DEGRADED"
+    assert held_on_the_estimate(tr, 400 + r.degraded_cycles, within_n=100.0)
 
 
 def test_unrelated_frames_at_five_times_the_bus_load_change_nothing(nominal) -> None:  # noqa: ANN001
