@@ -51,7 +51,8 @@ typedef struct {
     uint32_t stiffness_tolerance_rel_log2; uint32_t stiffness_fault_checks;
     uint32_t estimator_contact_min_n; uint32_t estimator_learn_min_delta_n;
     uint32_t estimator_slope_filter_log2; uint32_t estimator_max_step_raw;
-    uint32_t estimator_motor_state_max_age_cycles;
+    uint32_t estimator_motor_state_max_age_cycles; uint32_t estimator_consistency_n;
+    uint32_t estimator_resync_samples;
 } ecu_config_t;
 
 typedef struct { uint16_t kp_num; uint8_t kp_shift; uint16_t ki_num; uint8_t acc_frac; } pi_gains_t;
@@ -61,7 +62,7 @@ typedef struct { int32_t integ_acc; int32_t prev_force_raw; uint8_t have_prev; }
 
 typedef struct {
     uint8_t have_anchor; int32_t anchor_pos_raw; int32_t anchor_force_raw; uint8_t slope_learned;
-    int32_t slope_q; int32_t learn_pos_raw; int32_t learn_force_raw;
+    int32_t slope_q; int32_t learn_pos_raw; int32_t learn_force_raw; uint32_t refused_run;
 } force_estimator_t;
 
 typedef struct {

@@ -77,7 +77,7 @@ _CONTROLLER_STATE = {0: ("", ()), 1: ("pi", ("integ_acc",)),
 
 #: the estimator's state, the same names in ForceEstimator and force_estimator_t
 ESTIMATOR_FIELDS = ("have_anchor", "anchor_pos_raw", "anchor_force_raw", "slope_learned", "slope_q",
-                    "learn_pos_raw", "learn_force_raw")
+                    "learn_pos_raw", "learn_force_raw", "refused_run")
 
 NOT_BUILT = ("the C ECU is not built: no C compiler at install "
              "(reinstall with a C compiler: pip install -e .)")

@@ -57,6 +57,12 @@ estimator_max_step_raw          2000     a spindle position moving more than thi
                                          two MotorState frames is implausible (0.1 um per
                                          10 ms, 1..60 000; 2000 = 20 mm/s, above the
                                          drive's top speed): estimated braking ends in FAULT
+estimator_consistency_n          500     once a slope is learned, a healthy sample further
+                                         than this from the estimate at its position is
+                                         not learned (N, 1..50 000): a sensor stuck near
+                                         the force does not become the anchor
+estimator_resync_samples           4     ... unless that many in a row were refused: then
+                                         it is learned (1..100)
 estimator_motor_state_max_age_    12     estimated braking needs a valid MotorState at most
 cycles                                   this many cycles old (one 10 ms period + 2 of
                                          jitter: a lost frame, or a silent corner, ends it
@@ -144,6 +150,8 @@ _MAX = {
     "estimator_slope_filter_log2": 8,
     "estimator_max_step_raw": 60_000,
     "estimator_motor_state_max_age_cycles": 1000,
+    "estimator_consistency_n": 50_000,
+    "estimator_resync_samples": 100,
 }
 
 
@@ -174,6 +182,8 @@ class EcuConfig:
     estimator_slope_filter_log2: int = 2
     estimator_max_step_raw: int = 2000
     estimator_motor_state_max_age_cycles: int = 12
+    estimator_consistency_n: int = 500
+    estimator_resync_samples: int = 4
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -18,6 +18,14 @@ drives, from the healthy samples of the present application:
   force signal's 0..50 000 N; before the first anchor of an application, the
   calibration table's force at x (the nominal brake).
 
+Once a slope is learned, a sample further than ``estimator_consistency_n`` from the
+estimate at its position is not learned, up to ``estimator_resync_samples`` in a row
+(then it is: a brake that really changed is followed): the force and the spindle must
+agree. A sensor stuck near the true force passes the ECU's stiffness check (its
+tolerance is 1 kN + 12.5 %) but not this one once the spindle moves or the stuck value
+differs from the held force, so it does not become the anchor of the estimate the ECU
+falls back on when the stiffness check confirms the failure.
+
 The first learned slope is taken as measured, later ones are averaged in
 (``slope += (measured - slope) / 2^estimator_slope_filter_log2``: noise on two samples
 1 kN apart is a few per cent of one slope). :meth:`ForceEstimator.start_application`
@@ -104,12 +112,18 @@ class ForceEstimator:
         self.slope_q = 0
         self.learn_pos_raw = 0  # the sample the next slope is measured from
         self.learn_force_raw = 0
+        self.refused_run = 0  # samples in a row not learned for disagreeing with the estimate
 
     def learn(self, spindle_raw: int, force_raw: int) -> None:
         """A healthy sample: the force measured (accepted) with this spindle position."""
         cfg = self.config
         if force_raw < cfg.estimator_contact_min_n:
             return
+        if self.slope_learned and self.refused_run < cfg.estimator_resync_samples and (
+                abs(force_raw - self.estimate_raw(spindle_raw)) > cfg.estimator_consistency_n):
+            self.refused_run += 1  # force and spindle disagree: not learned
+            return
+        self.refused_run = 0
         if not self.have_anchor:
             self.learn_pos_raw, self.learn_force_raw = spindle_raw, force_raw
         elif (abs(force_raw - self.learn_force_raw) >= cfg.estimator_learn_min_delta_n

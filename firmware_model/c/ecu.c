@@ -54,6 +54,7 @@ int ecu_config_check(const ecu_config_t *c)
         c->force_gradient_max_n_per_cycle, c->stiffness_tolerance_n, c->stiffness_tolerance_rel_log2,
         c->stiffness_fault_checks, c->estimator_contact_min_n, c->estimator_learn_min_delta_n,
         c->estimator_slope_filter_log2, c->estimator_max_step_raw, c->estimator_motor_state_max_age_cycles,
+        c->estimator_consistency_n, c->estimator_resync_samples,
     };
     size_t i;
     for (i = 0u; i < sizeof(fields) / sizeof(fields[0]); ++i) {
@@ -69,7 +70,8 @@ int ecu_config_check(const ecu_config_t *c)
         || c->stiffness_tolerance_n > 50000u || c->stiffness_tolerance_rel_log2 > 16u
         || c->stiffness_fault_checks > 10u || c->estimator_contact_min_n > 50000u
         || c->estimator_learn_min_delta_n > 20000u || c->estimator_slope_filter_log2 > 8u
-        || c->estimator_max_step_raw > 60000u || c->estimator_motor_state_max_age_cycles > 1000u) {
+        || c->estimator_max_step_raw > 60000u || c->estimator_motor_state_max_age_cycles > 1000u
+        || c->estimator_consistency_n > 50000u || c->estimator_resync_samples > 100u) {
         return ECU_ERR_CONFIG;
     }
     if (c->fault_retry_limit < 2u || c->driver_watchdog_window_frames < c->driver_watchdog_fault_frames) {
@@ -284,7 +286,8 @@ static void update_motor(ecu_state_t *s, uint8_t accepted)
         } else if (accepted != 0u && stiffness_ok != 0u && s->request_in_use_raw > 0
                    && s->force_sensor_failed == 0u) {
             const force_estimator_config_t ec = { cfg->estimator_contact_min_n, cfg->estimator_learn_min_delta_n,
-                                                  cfg->estimator_slope_filter_log2 };
+                                                  cfg->estimator_slope_filter_log2, cfg->estimator_consistency_n,
+                                                  cfg->estimator_resync_samples };
             force_estimator_learn(&s->estimator, s->params->stiffness, &ec, spindle_raw, s->force_raw);
         }
     }

@@ -56,6 +56,8 @@ typedef struct {
     uint32_t estimator_slope_filter_log2;
     uint32_t estimator_max_step_raw;
     uint32_t estimator_motor_state_max_age_cycles;
+    uint32_t estimator_consistency_n;
+    uint32_t estimator_resync_samples;
 } ecu_config_t;
 
 /* The controller the task runs (ecu_params_t.controller; firmware_model/controllers.py) */

@@ -196,6 +196,8 @@ const ecu_params_t ECU_DEFAULT_PARAMS = {
         ECU_GEN_DEFAULT_ESTIMATOR_SLOPE_FILTER_LOG2, /* estimator_slope_filter_log2 */
         ECU_GEN_DEFAULT_ESTIMATOR_MAX_STEP_RAW, /* estimator_max_step_raw */
         ECU_GEN_DEFAULT_ESTIMATOR_MOTOR_STATE_MAX_AGE_CYCLES, /* estimator_motor_state_max_age_cycles */
+        ECU_GEN_DEFAULT_ESTIMATOR_CONSISTENCY_N, /* estimator_consistency_n */
+        ECU_GEN_DEFAULT_ESTIMATOR_RESYNC_SAMPLES, /* estimator_resync_samples */
     },
     &ECU_DEFAULT_FUZZY,
     &ECU_DEFAULT_STIFFNESS,

@@ -73,6 +73,7 @@ void force_estimator_start(force_estimator_t *e)
     e->slope_q = 0;
     e->learn_pos_raw = 0;
     e->learn_force_raw = 0;
+    e->refused_run = 0u;
 }
 
 void force_estimator_learn(force_estimator_t *e, const stiffness_table_t *t,
@@ -82,6 +83,14 @@ void force_estimator_learn(force_estimator_t *e, const stiffness_table_t *t,
     if (force_raw < (int32_t)c->contact_min_n) {
         return;
     }
+    if (e->slope_learned != 0u && e->refused_run < c->resync_samples) {
+        int32_t off_n = force_raw - force_estimator_estimate(e, t, spindle_raw);
+        if (off_n > (int32_t)c->consistency_n || -off_n > (int32_t)c->consistency_n) {
+            e->refused_run++;  /* force and spindle disagree: not learned */
+            return;
+        }
+    }
+    e->refused_run = 0u;
     delta_n = force_raw - e->learn_force_raw;
     if (e->have_anchor == 0u) {
         e->learn_pos_raw = spindle_raw;

@@ -20,6 +20,7 @@ typedef struct {
     int32_t slope_q;              /* N per 0.1 um, Q15.16 */
     int32_t learn_pos_raw;        /* the sample the next slope is measured from */
     int32_t learn_force_raw;
+    uint32_t refused_run;         /* samples in a row not learned (disagreeing with the estimate) */
 } force_estimator_t;
 
 /* The calibration (EcuConfig's estimator_* fields). */
@@ -27,6 +28,8 @@ typedef struct {
     uint32_t contact_min_n;
     uint32_t learn_min_delta_n;
     uint32_t slope_filter_log2;
+    uint32_t consistency_n;
+    uint32_t resync_samples;
 } force_estimator_config_t;
 
 /* ForceEstimator.start_application: forget the anchor and the learned slope. */

@@ -195,10 +195,9 @@ def test_a_stuck_sensor_confirmed_by_the_stiffness_check_gives_degraded_on_the_e
         brake.step()
     assert brake.ecu.force_sensor_failed
     assert brake.ecu.state == EcuState.DEGRADED and brake.ecu.force_estimated
-    # the estimate follows the spindle, not the stuck value: it is off by what the last
-    # anchor was, a stuck sample that still passed the stiffness check (its tolerance)
-    anchor_model = TABLE.force_raw(brake.ecu.estimator.anchor_pos_raw)
-    tolerance = CFG.stiffness_tolerance_n + (anchor_model >> CFG.stiffness_tolerance_rel_log2)
+    # the estimate follows the spindle, not the stuck value: the stuck samples that still
+    # passed the stiffness check disagreed with the spindle and were not learned
+    assert brake.ecu.estimator.anchor_force_raw == HOLD_N
     error = brake.ecu.estimated_force_raw - TABLE.force_raw(brake.ecu.spindle_raw)
-    assert abs(error) <= tolerance + 2  # + the slope's rounding
-    assert brake.ecu.estimated_force_raw > stuck_n + 2000  # not the stuck value
+    assert abs(error) <= 20
+    assert brake.ecu.estimated_force_raw >= stuck_n + 4000  # not the stuck value

@@ -88,8 +88,23 @@ def test_later_slopes_are_averaged_in(table):
     est.learn(x + 100, 2000)  # 10 N per LSB
     first = est.slope_q
     assert first == 10 << SLOPE_FRAC
-    est.learn(x + 200, 4000)  # 20 N per LSB: a quarter of the difference taken
-    assert est.slope_q == first + ((20 << SLOPE_FRAC) - first) // 4
+    est.learn(x + 300, 4400)  # 12 N per LSB since the last one (within the consistency)
+    assert est.slope_q == first + ((12 << SLOPE_FRAC) - first) // 4
+
+
+def test_a_sample_that_disagrees_with_the_spindle_is_not_learned_until_it_persists(table):
+    est = ForceEstimator(table)
+    cfg = est.config
+    x = contact_raw(table) + 300
+    est.learn(x, 1000)
+    est.learn(x + 100, 2000)  # 10 N per LSB learned
+    anchor = (est.anchor_pos_raw, est.anchor_force_raw)
+    stuck = 2000 + cfg.estimator_consistency_n + 500  # the spindle says 2 kN
+    for _ in range(cfg.estimator_resync_samples):
+        est.learn(x + 100, stuck)
+        assert (est.anchor_pos_raw, est.anchor_force_raw) == anchor
+    est.learn(x + 100, stuck)  # persisted: a brake that changed is followed
+    assert est.anchor_force_raw == stuck and est.refused_run == 0
 
 
 @pytest.mark.parametrize("spindle_raw", [-30_000, 30_000, -(1 << 15), (1 << 15) - 1])

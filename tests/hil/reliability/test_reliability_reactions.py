@@ -149,17 +149,16 @@ def test_a_sensor_stuck_far_from_the_force_is_caught_by_the_gradient_check(nomin
 def test_a_sensor_stuck_near_the_force_is_caught_by_the_stiffness_check(nominal, value: int) -> None:  # noqa: ANN001
     """Stuck 1 kN off: plausible as a step, but the spindle position (MotorState, every
     10 cycles) says otherwise once the brake moves: after two failed checks the sensor
-    is failed and the ECU brakes on the estimate. The estimate rests on the last anchor,
-    a stuck sample that still passed the check: the brake is kept, off by up to that
-    check's tolerance and what the controller did on the stuck value before (the open
-    item of docs/reliability.md: within 35 %, not the 10 % goal)."""
+    is failed and the ECU brakes on the estimate, anchored before the stuck value (the
+    stuck samples that passed the stiffness check disagreed with the spindle and were
+    not learned). The 30 cycles on the stuck value cost a transient (the open item of
+    docs/reliability.md); from 200 cycles after the fault on, within 20 %."""
     r, tr = react(f"stuck@CORNER_ClampForce:start=400,value={value}", nominal)
     assert r.e2e_errors == 0
     assert r.degraded_cycles is not None and r.degraded_cycles <= 3 * 10
     assert r.reaction_cycles is None and r.final_state == "DEGRADED"
-    k = 400 + r.degraded_cycles + 30  # once the estimate has settled the brake
-    assert held_on_the_estimate(tr, k, within_n=3500.0)
-    assert tr.clamp_force_n[-1] > 5000  # kept, not released
+    assert held_on_the_estimate(tr, 400 + r.degraded_cycles + 30, within_n=3000.0)
+    assert held_on_the_estimate(tr, 600, within_n=2000.0)
 
 
 def test_a_babbler_on_the_force_id_never_feeds_the_controller(nominal) -> None:  # noqa: ANN001
