@@ -12,8 +12,9 @@ can happen in one cycle):
 0. Estimated braking (:mod:`firmware_model.force_estimator`), checked first:
 
    * ACTIVE/DEGRADED -> DEGRADED on the estimate (``force_estimated``, Status_ForceEstimated):
-     the clamp force is lost (transition 1's timeout) or the sensor failed (the latched
-     stiffness failure) while the request is qualified and non-zero and in use, the
+     the clamp force is lost (transition 1's timeout: no valid and plausible sample, the
+     gradient check's rejections included) while the request is qualified and non-zero
+     and in use, the
      estimator has an anchor learned in this application (a healthy sample with at
      least ``estimator_contact_min_n``) and the actuator is trusted
      (:meth:`EcuTask.actuator_trusted`: a valid MotorState at most
@@ -21,11 +22,17 @@ can happen in one cycle):
      actuator, the spindle moved at most ``estimator_max_step_raw`` since the last
      frame). A corner that goes silent (killed) is FAULT when its MotorState is overdue. The controller then works on the VCU's request and the force the spindle
      position gives (updated with every MotorState, 10 ms); Status_ClampForce reports it.
-   * DEGRADED on the estimate -> FAULT: the actuator no longer trusted, or the request
-     withdrawn (0 N) or lost (timeout). Nothing else leaves it: a sensor that comes back
-     is not trusted again within the application.
+   * DEGRADED on the estimate -> FAULT: the actuator no longer trusted, the estimate
+     over the request by more than the stiffness tolerance
+     (:meth:`EcuTask.estimate_over_request`), or the request withdrawn (0 N) or lost
+     (timeout). Nothing else leaves it: a sensor that comes back is not trusted again
+     within the application (a stuck one the gradient check let through later fails
+     the stiffness check: it stays ignored).
 
-   Without an anchor (a sensor lost in the air gap) transition 1 applies as before.
+   Without an anchor (a sensor lost in the air gap), or with a sensor failed by the
+   stiffness check (force and spindle disagree: either may be wrong; a MotorState
+   delayed on the bus fails the check against a healthy sensor), transition 1 applies
+   as before: FAULT.
 1. READY/ACTIVE/DEGRADED -> FAULT: sensors not healthy, i.e. no valid and plausible
    CORNER_ClampForce for ``force_timeout_cycles`` (3), or no valid CORNER_MotorState
    for ``motor_state_timeout_cycles`` (30), or the corner reports a driver FAULT; or
@@ -389,19 +396,33 @@ class EcuTask:
                 and not self.actuator_lost() and not self._spindle_jump)
 
     def _can_estimate(self, state: EcuState) -> bool:
-        """The force signal is lost or failed while braking on a trusted actuator with an
-        estimate learned in this application: DEGRADED on the estimate, not FAULT."""
+        """The force signal is lost (no valid and plausible sample for the timeout) while
+        braking on a trusted actuator with an estimate learned in this application:
+        DEGRADED on the estimate, not FAULT. A sensor failed by the stiffness check is
+        not: force and spindle disagree, and either may be the wrong one (a delayed
+        MotorState fails the check against a healthy sensor)."""
         return (state in (EcuState.ACTIVE, EcuState.DEGRADED) and self.request_qualified
                 and self.request_in_use_raw > 0 and self.request_last_valid_raw > 0
                 and bool(self.estimator.have_anchor) and self.actuator_trusted()
-                and (self.force_timed_out or self.force_sensor_failed))
+                and self.force_timed_out and not self.force_sensor_failed)
+
+    def estimate_over_request(self) -> bool:
+        """The estimated force exceeds the request by more than the stiffness check's
+        tolerance at the request (``stiffness_tolerance_n`` + request >>
+        ``stiffness_tolerance_rel_log2``): the estimate, or the brake, has run away."""
+        cfg = self.config
+        request = self.request_last_valid_raw
+        return (self.estimated_force_raw - request
+                > cfg.stiffness_tolerance_n + (request >> cfg.stiffness_tolerance_rel_log2))
 
     def _transition(self) -> None:
         healthy = self.sensors_healthy()
         state = self.state
         if self.force_estimated and not (self.actuator_trusted() and self.request_qualified
-                                         and self.request_last_valid_raw > 0):
-            # the estimate is no longer trusted, or the VCU withdrew the request
+                                         and self.request_last_valid_raw > 0
+                                         and not self.estimate_over_request()):
+            # the estimate is no longer trusted or runs over the request, or the VCU
+            # withdrew the request
             state = EcuState.FAULT
             self.force_estimated = False
             self.fault_actuator_lost = self.actuator_lost()

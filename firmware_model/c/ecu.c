@@ -353,7 +353,17 @@ static uint8_t can_estimate(const ecu_state_t *s, uint8_t state)
     return (uint8_t)((state == ECU_STATE_ACTIVE || state == ECU_STATE_DEGRADED) && s->request_qualified != 0u
                      && s->request_in_use_raw > 0 && s->request_last_valid_raw > 0
                      && s->estimator.have_anchor != 0u && actuator_trusted(s) != 0u
-                     && (ecu_force_timed_out(s) != 0u || s->force_sensor_failed != 0u));
+                     && ecu_force_timed_out(s) != 0u && s->force_sensor_failed == 0u);
+}
+
+/* the estimate over the request by more than the stiffness tolerance there
+ * (EcuTask.estimate_over_request) */
+static uint8_t estimate_over_request(const ecu_state_t *s)
+{
+    const ecu_config_t *cfg = &s->params->config;
+    int32_t request_raw = s->request_last_valid_raw;
+    return (uint8_t)(s->estimated_force_raw - request_raw
+                     > (int32_t)cfg->stiffness_tolerance_n + (request_raw >> cfg->stiffness_tolerance_rel_log2));
 }
 
 static void transition(ecu_state_t *s)
@@ -362,7 +372,8 @@ static void transition(ecu_state_t *s)
     uint8_t healthy = sensors_healthy(s);
     uint8_t state = s->state;
     if (s->force_estimated != 0u
-        && !(actuator_trusted(s) != 0u && s->request_qualified != 0u && s->request_last_valid_raw > 0)) {
+        && !(actuator_trusted(s) != 0u && s->request_qualified != 0u && s->request_last_valid_raw > 0
+             && estimate_over_request(s) == 0u)) {
         state = ECU_STATE_FAULT;  /* the estimate no longer trusted, or the request withdrawn */
         s->force_estimated = 0u;
         s->fault_actuator_lost = ecu_actuator_lost(s);

@@ -1,4 +1,4 @@
-"""`emb-hil faults loop|e2e|report`: inject faults, measure what the brake does."""
+"""`emb-hil faults loop|e2e|load|report|campaign`: inject faults, measure what the brake does."""
 
 from __future__ import annotations
 
@@ -7,6 +7,10 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the command's help imports no numeric library
+    from hil.reliability.campaign import CampaignResult
 
 NAME = "faults"
 HELP = "fault injection: measured detection/reaction cycles and E2E detection statistics"
@@ -17,7 +21,9 @@ DESCRIPTION = (
     "  loop   --fault SPEC        one fault, one line of the reliability table\n"
     "  e2e                        exhaustive 1/2/3-bit and random corruption of every frame\n"
     "  load                       emb-hil run on a bus flooded by a bounded babbler\n"
-    "  report                     every experiment of docs/reliability.md plus e2e\n\n"
+    "  report                     every experiment of docs/reliability.md plus e2e\n"
+    "  campaign                   seeded random fault plans, every run checked against the\n"
+    "                             safety invariants of hil/reliability/invariants.py\n\n"
     "Every file and number is checked before any experiment runs (exit 2); an output\n"
     "that cannot be written is one line and exit code 1, the others are still written.\n"
 )
@@ -25,6 +31,12 @@ MIN_CYCLES, MAX_CYCLES = 10, 600_000
 MIN_TRIALS = 1000
 MAX_LOAD_FACTOR = 10.0
 MAX_LOAD_DURATION_S = 60.0
+MAX_PLANS = 100_000
+MAX_CAMPAIGN_CYCLES = 10_000
+#: plans x cycles of one campaign: about an hour on one core at ~0.2 ms per cycle
+MAX_CAMPAIGN_TOTAL_CYCLES = 20_000_000
+MAX_CAMPAIGN_WORKERS = 64
+SHOWN_VIOLATIONS = 10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from hil.faults.spec import __doc__ as spec_doc
     from hil.outputs import number
 
-    sub = parser.add_subparsers(dest="verb", metavar="{loop,e2e,load,report}")
+    sub = parser.add_subparsers(dest="verb", metavar="{loop,e2e,load,report,campaign}")
     sub.required = True
     loop = sub.add_parser(
         "loop", help="run one fault in the closed loop and print its reaction",
@@ -64,6 +76,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _e2e_args(report)
     report.add_argument("--markdown", type=Path, default=None, metavar="PATH", help="write the tables")
     report.set_defaults(handler=_report)
+    campaign = sub.add_parser(
+        "campaign", help="seeded random fault plans in the closed loop, every run checked against "
+        "the safety invariants",
+        description="Draw --plans random fault plans (plan i of --seed S is always the same SPEC), "
+        "run each in the loop of `emb-hil faults loop` for --cycles cycles on --workers processes "
+        "and check every run against the safety invariants (docs/reliability.md, section Safety "
+        "invariants under random faults). Prints the violations per invariant and the first "
+        "ones with the command that reproduces each. Exit 1 if any invariant is broken (with "
+        "--allow-known: only if one is broken that no named known hole explains).")
+    campaign.add_argument("--plans", **number(1, MAX_PLANS, integer=True), default=500,
+                          help="random fault plans to run (default 500)")
+    campaign.add_argument("--seed", **number(0, 2**63 - 1, integer=True), default=1,
+                          help="campaign seed (default 1)")
+    campaign.add_argument("--cycles", **number(MIN_CYCLES, MAX_CAMPAIGN_CYCLES, integer=True),
+                          default=None, help="1 ms cycles per run (default 700, as `faults loop`)")
+    campaign.add_argument("--workers", **number(1, MAX_CAMPAIGN_WORKERS, integer=True), default=None,
+                          help="worker processes (default and at most: the CPUs; 1: in this process)")
+    campaign.add_argument("--json", type=Path, default=None, metavar="PATH",
+                          help="write the summary and the first violations as JSON")
+    campaign.add_argument("--allow-known", action="store_true",
+                          help="exit 0 when every violation is one of the named known holes")
+    campaign.set_defaults(handler=_campaign)
 
 
 def _e2e_args(parser: argparse.ArgumentParser) -> None:
@@ -254,3 +288,58 @@ def _report(args: argparse.Namespace) -> int:
                **results}
         outputs.text("--json", args.json, json.dumps(doc, indent=1, default=str) + "\n")
     return outputs.report()
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    import os
+
+    from firmware_model.errors import InputError
+    from hil.commands._progress import Progress
+    from hil.outputs import OutputWriter, check_number
+    from hil.reliability.report import RUN_CYCLES
+
+    if args.cycles is None:
+        args.cycles = RUN_CYCLES
+    if args.workers is None:
+        args.workers = min(os.cpu_count() or 1, MAX_CAMPAIGN_WORKERS)
+    check_number("--cycles", args.cycles, MIN_CYCLES, MAX_CAMPAIGN_CYCLES)
+    if args.plans * args.cycles > MAX_CAMPAIGN_TOTAL_CYCLES:
+        raise InputError(f"--plans {args.plans} x --cycles {args.cycles}: at most "
+                         f"{MAX_CAMPAIGN_TOTAL_CYCLES:,} cycles per campaign")
+    _check(args, ("--json", args.json, False))
+    from hil.reliability.campaign import run_campaign
+
+    with Progress("emb-hil faults campaign", total=args.plans, unit="plans") as bar:
+        result = run_campaign(args.plans, args.seed, args.cycles, args.workers,
+                              progress=lambda done, total, bad: bar.update(done, total, note=f"{bad} violations"))
+    _print_campaign(result)
+    outputs = OutputWriter()
+    outputs.text("--json", args.json, json.dumps(result.to_json(), indent=1) + "\n")
+    failed = result.unknown_violations if args.allow_known else result.total_violations
+    return outputs.report() or (1 if failed else 0)
+
+
+def _print_campaign(result: CampaignResult) -> None:
+    """The summary of a campaign on stdout: counts, the first violations, their commands."""
+    print(f"campaign seed {result.seed}: {result.runs} runs of {result.cycles} cycles on "
+          f"{result.workers} worker(s) in {result.wall_s:.1f} s wall ({result.runs / max(result.wall_s, 1e-9):.1f} plans/s)")
+    print(f"{'invariant':40s} {'violations':>10s}  (known holes)")
+    for name, count in result.violations_by_invariant.items():
+        holes = ", ".join(f"{hole} {n}" for hole, n in result.known_by_invariant[name].items())
+        print(f"{name:40s} {count:10d}  {holes}")
+    for title, counts in (("known holes", result.known_by_hole), ("excluded by rule", result.excluded_by_rule)):
+        hit = ", ".join(f"{name} {n}" for name, n in counts.items() if n)
+        print(f"{title}: {hit or 'none'}")
+    print(f"violations: {result.total_violations}, of them explained by no known hole: "
+          f"{result.unknown_violations}")
+    spread = ", ".join(f"{k} {v:.0f}" for k, v in result.overshoot_percentiles_n.items())
+    print(f"clamp force over the request, largest per run (N): {spread}; the largest: plan "
+          f"{result.max_overshoot_spec!r}")
+    shown = sorted(result.violations, key=lambda v: (v.known_hole is not None, v.plan_index))[:SHOWN_VIOLATIONS]
+    if shown:
+        print(f"first violations ({len(shown)} of {result.total_violations}; unexplained first):")
+    for v in shown:
+        label = f"known hole {v.known_hole}" if v.known_hole else "NOT EXPLAINED"
+        print(f"  {v.invariant} [{label}] plan {v.plan_index}, from cycle {v.first_cycle}, "
+              f"{v.n_cycles} cycle(s): {v.text}")
+        print(f"    {v.command}")

@@ -88,6 +88,13 @@ class LoopTrace:
     corner_rx_valid: np.ndarray
     corner_rx_e2e_error: np.ndarray
     status_frames: list[tuple[int, dict[str, int]]]  # (cycle, decoded raw ECU_Status)
+    # the newest CORNER_ClampForce value the ECU's COM accepted in the cycle, 1 N (-1: none)
+    ecu_rx_force_raw: np.ndarray
+    # the newest ECU_VoltageCmd the corner's COM accepted in the cycle (-1 / 0: none):
+    corner_cmd_enable: np.ndarray  # its DriveEnable
+    corner_cmd_voltage_raw: np.ndarray  # its MotorVoltage, 0.01 V
+    ecu_request_raw: np.ndarray  # the last valid VCU_BrakeRequest the ECU holds, 1 N
+    ecu_force_estimated: np.ndarray  # the ECU brakes on its force estimate (DEGRADED), bool
     fault_stats: list[dict[str, object]] = field(default_factory=list)
     ecu_frames_rx: int = 0
 
@@ -164,6 +171,11 @@ class FaultLoop:
             corner_rx_valid=np.zeros(cycles, bool),
             corner_rx_e2e_error=np.zeros(cycles, bool),
             status_frames=[],
+            ecu_rx_force_raw=np.full(cycles, -1, np.int64),
+            corner_cmd_enable=np.full(cycles, -1, np.int64),
+            corner_cmd_voltage_raw=np.zeros(cycles, np.int64),
+            ecu_request_raw=np.zeros(cycles, np.int64),
+            ecu_force_estimated=np.zeros(cycles, bool),
         )
         request_raw = 0
         try:
@@ -185,6 +197,11 @@ class FaultLoop:
                 for name in watched:
                     tr.ecu_rx_valid[name][k] = ecu.rx[name].valid
                     tr.ecu_rx_e2e_error[name][k] = ecu.rx[name].invalid_frame
+                force_rx = ecu.rx[CORNER_CLAMP_FORCE].values
+                if force_rx is not None:
+                    tr.ecu_rx_force_raw[k] = force_rx["ClampForce_Measured"]
+                tr.ecu_request_raw[k] = ecu.request_last_valid_raw
+                tr.ecu_force_estimated[k] = ecu.force_estimated
                 tr.ecu_state[k] = int(ecu.state)
                 tr.ecu_force_raw[k] = ecu.force_raw
                 tr.ecu_voltage_raw[k] = ecu.voltage_raw
@@ -194,6 +211,9 @@ class FaultLoop:
                 assert corner_com.last_rx is not None
                 tr.corner_rx_valid[k] = corner_com.last_rx.valid
                 tr.corner_rx_e2e_error[k] = corner_com.last_rx.invalid_frame
+                if corner_com.last_rx.values is not None:
+                    tr.corner_cmd_enable[k] = corner_com.last_rx.values["VoltageCmd_DriveEnable"]
+                    tr.corner_cmd_voltage_raw[k] = corner_com.last_rx.values["VoltageCmd_MotorVoltage"]
                 tr.corner_driver_status[k] = int(corner_com.driver_status)
                 tr.corner_voltage_raw[k] = voltage_raw
                 for f in self._drain(buses["vcu"]):

@@ -183,21 +183,31 @@ def test_a_sensor_lost_before_any_contact_gives_fault():
     assert states[-1] == EcuState.FAULT
 
 
-def test_a_stuck_sensor_confirmed_by_the_stiffness_check_gives_degraded_on_the_estimate():
+def test_a_sensor_failed_by_the_stiffness_check_gives_fault_not_the_estimate():
+    """Force and spindle disagree: either may be wrong (a MotorState delayed on the bus
+    fails the check against a healthy sensor), so the ECU does not brake on the spindle."""
     brake = Brake()
     for k in range(60):
         brake.move_to(HOLD_N * min(k, 40) // 40)
         brake.step()
     stuck_n = brake.force_n
+    states = []
     for k in range(60):  # the spindle goes on to 14 kN, the sensor says 8 kN
         brake.spindle_raw = spindle_raw_for(HOLD_N + 100 * k)
         brake.force_n = stuck_n
-        brake.step()
-    assert brake.ecu.force_sensor_failed
+        states.append(brake.step())
+    assert brake.ecu.force_sensor_failed and not brake.ecu.force_estimated
+    assert EcuState.DEGRADED not in states and states[-1] == EcuState.FAULT
+    assert brake.ecu.voltage_raw == 0 and brake.ecu.drive_enable == 0
+
+
+def test_an_estimate_running_over_the_request_ends_in_fault():
+    brake = Brake()
+    brake.apply_and_lose_the_sensor()
+    tolerance = CFG.stiffness_tolerance_n + (HOLD_N >> CFG.stiffness_tolerance_rel_log2)
+    brake.move_to(HOLD_N + tolerance - 100)  # within the margin: still braking
+    brake.run(11)
     assert brake.ecu.state == EcuState.DEGRADED and brake.ecu.force_estimated
-    # the estimate follows the spindle, not the stuck value: the stuck samples that still
-    # passed the stiffness check disagreed with the spindle and were not learned
-    assert brake.ecu.estimator.anchor_force_raw == HOLD_N
-    error = brake.ecu.estimated_force_raw - TABLE.force_raw(brake.ecu.spindle_raw)
-    assert abs(error) <= 20
-    assert brake.ecu.estimated_force_raw >= stuck_n + 4000  # not the stuck value
+    brake.move_to(HOLD_N + tolerance + 100)
+    states = brake.run(11)
+    assert states[-1] == EcuState.FAULT and brake.ecu.voltage_raw == 0

@@ -148,17 +148,24 @@ def test_a_sensor_stuck_far_from_the_force_is_caught_by_the_gradient_check(nomin
 @pytest.mark.parametrize("value", [9_000, 11_000])
 def test_a_sensor_stuck_near_the_force_is_caught_by_the_stiffness_check(nominal, value: int) -> None:  # noqa: ANN001
     """Stuck 1 kN off: plausible as a step, but the spindle position (MotorState, every
-    10 cycles) says otherwise once the brake moves: after two failed checks the sensor
-    is failed and the ECU brakes on the estimate, anchored before the stuck value (the
-    stuck samples that passed the stiffness check disagreed with the spindle and were
-    not learned). The 30 cycles on the stuck value cost a transient (the open item of
-    docs/reliability.md); from 200 cycles after the fault on, within 20 %."""
+    10 cycles) says otherwise once the brake moves: FAULT after two failed checks, not
+    the estimate (force and spindle disagree: either may be the wrong one)."""
     r, tr = react(f"stuck@CORNER_ClampForce:start=400,value={value}", nominal)
     assert r.e2e_errors == 0
-    assert r.degraded_cycles is not None and r.degraded_cycles <= 3 * 10
-    assert r.reaction_cycles is None and r.final_state == "DEGRADED"
-    assert held_on_the_estimate(tr, 400 + r.degraded_cycles + 30, within_n=3000.0)
-    assert held_on_the_estimate(tr, 600, within_n=2000.0)
+    assert r.reaction_cycles is not None and r.reaction_cycles <= 2 * 10 * 2
+    assert r.final_state == "FAULT" and r.degraded_cycles is None
+    k = 400 + r.reaction_cycles
+    assert (tr.ecu_voltage_raw[k:] == 0).all() and (tr.ecu_drive_enable[k:] == 0).all()
+
+
+def test_a_delayed_motor_state_never_runs_the_brake_over_the_request(nominal) -> None:  # noqa: ANN001
+    """Found by the random campaign: MotorState 11.7 ms late fails the stiffness check
+    against a healthy sensor; braking on those stale spindle positions ran the force to
+    40 kN. A stiffness failure is FAULT, and an estimate over the request ends it."""
+    r, tr = react("delay@CORNER_MotorState:start=3,ms=11.7", nominal)
+    margin = ECU.stiffness_tolerance_n + (10_000 >> ECU.stiffness_tolerance_rel_log2)
+    assert np.max(tr.clamp_force_n) <= 10_000 + margin
+    assert not (tr.ecu_state == EcuState.DEGRADED).any()
 
 
 def test_a_babbler_on_the_force_id_never_feeds_the_controller(nominal) -> None:  # noqa: ANN001
