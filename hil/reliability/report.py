@@ -67,8 +67,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                "DEGRADED on the estimated force (spindle), 10 kN held"),
     Experiment("force sensor stuck at 11 kN (1 kN off)", "stuck@CORNER_ClampForce:start=400,value=11000",
                "plausible as a step; the stiffness check (force vs spindle position, every "
-               "10 cycles) fails twice -> the sensor failed, latched: DEGRADED on the estimate "
-               "anchored before the stuck value (30 cycles on the stuck value: a transient)"),
+               "10 cycles) fails twice -> FAULT + 0 V, latched (force and spindle disagree: "
+               "no braking on the estimate)"),
     Experiment("motor state silent", "drop@CORNER_MotorState:start=40",
                "FAULT + 0 V at the 30-cycle motor-state timeout"),
     Experiment("brake request silent", "drop@VCU_BrakeRequest:start=40",
