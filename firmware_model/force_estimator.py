@@ -61,29 +61,13 @@ estimate_raw      Q31.0      1 N                0..50 000             saturated
 from __future__ import annotations
 
 from firmware_model.ecu_config import EcuConfig
-from firmware_model.fixedpoint import saturate
+from firmware_model.fixedpoint import round_div, round_shift, saturate
 from firmware_model.stiffness_table import StiffnessTable
 
 SLOPE_FRAC = 16  # slope_q fraction bits
 SLOPE_Q_MAX = 1 << 26  # 1024 N per 0.1 um: far above any brake (nominal 12 N)
 FORCE_MAX_RAW = 50_000  # the force signal's range, 1 N
 
-
-
-def _div_round(num: int, den: int) -> int:
-    """num / den rounded half away from zero (den != 0), integers only."""
-    q, r = divmod(abs(num), abs(den))
-    if 2 * r >= abs(den):
-        q += 1
-    return q if (num >= 0) == (den > 0) else -q
-
-
-def _shift_round(value: int, shift: int) -> int:
-    """value / 2^shift rounded half away from zero (shift >= 0)."""
-    if shift == 0:
-        return value
-    magnitude = (abs(value) + (1 << (shift - 1))) >> shift
-    return -magnitude if value < 0 else magnitude
 
 
 def table_slope_q(table: StiffnessTable, spindle_raw: int) -> int:
@@ -128,12 +112,12 @@ class ForceEstimator:
             self.learn_pos_raw, self.learn_force_raw = spindle_raw, force_raw
         elif (abs(force_raw - self.learn_force_raw) >= cfg.estimator_learn_min_delta_n
               and spindle_raw != self.learn_pos_raw):
-            slope = _div_round((force_raw - self.learn_force_raw) << SLOPE_FRAC,
+            slope = round_div((force_raw - self.learn_force_raw) << SLOPE_FRAC,
                                spindle_raw - self.learn_pos_raw)
             if slope > 0:  # a force that rose as the spindle went back: no slope
                 slope = min(slope, SLOPE_Q_MAX)
                 if self.slope_learned:
-                    slope = self.slope_q + _shift_round(slope - self.slope_q, cfg.estimator_slope_filter_log2)
+                    slope = self.slope_q + round_shift(slope - self.slope_q, cfg.estimator_slope_filter_log2)
                 self.slope_q = saturate(slope, 1, SLOPE_Q_MAX)
                 self.slope_learned = 1
             self.learn_pos_raw, self.learn_force_raw = spindle_raw, force_raw
@@ -146,5 +130,5 @@ class ForceEstimator:
         """The clamp force at ``spindle_raw``, 1 N (the table's before an anchor)."""
         if not self.have_anchor:
             return saturate(self.table.force_raw(spindle_raw), 0, FORCE_MAX_RAW)
-        delta = _shift_round(self.slope_q * (spindle_raw - self.anchor_pos_raw), SLOPE_FRAC)
+        delta = round_shift(self.slope_q * (spindle_raw - self.anchor_pos_raw), SLOPE_FRAC)
         return saturate(self.anchor_force_raw + delta, 0, FORCE_MAX_RAW)
